@@ -1,0 +1,135 @@
+"""prompt2craft: functional craft assemblies from an image with LLMs (``import prompt2craft as p2c``).
+
+Names are loaded on first use, so ``import prompt2craft`` stays light (no litellm, mujoco, coal,
+manifold3d, trimesh or Pillow).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+__version__ = "0.1.0"
+
+_EXPORTS: dict[str, str] = {
+    # errors
+    "Prompt2CraftError": "prompt2craft.errors",
+    "ConfigurationError": "prompt2craft.errors",
+    "SceneError": "prompt2craft.errors",
+    "CategoryError": "prompt2craft.errors",
+    "ImageError": "prompt2craft.errors",
+    "LLMError": "prompt2craft.errors",
+    "RegistryError": "prompt2craft.errors",
+    "DuplicateRegistrationError": "prompt2craft.errors",
+    "UnknownComponentError": "prompt2craft.errors",
+    # reports
+    "Failure": "prompt2craft.reports",
+    "StageReport": "prompt2craft.reports",
+    # plan format
+    "CraftPlan": "prompt2craft.plan.models",
+    "Part": "prompt2craft.plan.models",
+    "Connection": "prompt2craft.plan.models",
+    "Modification": "prompt2craft.plan.models",
+    "Face": "prompt2craft.plan.models",
+    "CylinderAxis": "prompt2craft.plan.models",
+    "ContactType": "prompt2craft.plan.models",
+    "JointType": "prompt2craft.plan.models",
+    "plan_json_schema": "prompt2craft.plan.models",
+    "parse_plan": "prompt2craft.plan.parse",
+    "PlanResult": "prompt2craft.plan.parse",
+    "ParseLimits": "prompt2craft.plan.parse",
+    # scene and categories
+    "Scene": "prompt2craft.scene",
+    "CuboidObject": "prompt2craft.scene",
+    "CylinderObject": "prompt2craft.scene",
+    "default_scene": "prompt2craft.scene",
+    "load_scene": "prompt2craft.scene",
+    "Category": "prompt2craft.category",
+    "Heuristics": "prompt2craft.category",
+    "get_category": "prompt2craft.category",
+    "load_category": "prompt2craft.category",
+    "register_category": "prompt2craft.category",
+    # prompts and LLM backends
+    "build_prompt": "prompt2craft.prompt",
+    "Prompt": "prompt2craft.prompt",
+    "PromptTemplates": "prompt2craft.prompt",
+    "encode_image": "prompt2craft.image",
+    "EncodedImage": "prompt2craft.image",
+    "LLMRequest": "prompt2craft.llm.base",
+    "LLMResponse": "prompt2craft.llm.base",
+    "LLMBackend": "prompt2craft.llm.base",
+    "get_backend": "prompt2craft.llm",
+    # validation and registries
+    "Validator": "prompt2craft.validation",
+    "ValidationContext": "prompt2craft.validation",
+    "run_validators": "prompt2craft.validation",
+    "Registry": "prompt2craft.registry",
+    "llm_backends": "prompt2craft.registry",
+    "geometry_kernels": "prompt2craft.registry",
+    "validators": "prompt2craft.registry",
+    "function_tests": "prompt2craft.registry",
+    "categories": "prompt2craft.registry",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'prompt2craft' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from prompt2craft.category import (
+        Category,
+        Heuristics,
+        get_category,
+        load_category,
+        register_category,
+    )
+    from prompt2craft.errors import (
+        CategoryError,
+        ConfigurationError,
+        DuplicateRegistrationError,
+        ImageError,
+        LLMError,
+        Prompt2CraftError,
+        RegistryError,
+        SceneError,
+        UnknownComponentError,
+    )
+    from prompt2craft.image import EncodedImage, encode_image
+    from prompt2craft.llm import get_backend
+    from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
+    from prompt2craft.plan.models import (
+        Connection,
+        ContactType,
+        CraftPlan,
+        CylinderAxis,
+        Face,
+        JointType,
+        Modification,
+        Part,
+        plan_json_schema,
+    )
+    from prompt2craft.plan.parse import ParseLimits, PlanResult, parse_plan
+    from prompt2craft.prompt import Prompt, PromptTemplates, build_prompt
+    from prompt2craft.registry import (
+        Registry,
+        categories,
+        function_tests,
+        geometry_kernels,
+        llm_backends,
+        validators,
+    )
+    from prompt2craft.reports import Failure, StageReport
+    from prompt2craft.scene import CuboidObject, CylinderObject, Scene, default_scene, load_scene
+    from prompt2craft.validation import ValidationContext, Validator, run_validators

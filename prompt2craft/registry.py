@@ -1,0 +1,377 @@
+"""The extension points: one generic ``Registry`` and its instances (backends, kernels, validators, …).
+
+Names are lowercase and versioned (``rolling.v1``); ``get("rolling")`` returns the latest version.
+Built-in components are registered when a registry is first used (their modules are light);
+third-party packages register through the entry-point group ``prompt2craft.<kind>``, read lazily
+on the first lookup miss or listing.
+"""
+
+from __future__ import annotations
+
+import difflib
+import html
+import importlib
+import re
+import threading
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Any, Generic, TypeVar
+
+from prompt2craft.errors import (
+    DuplicateRegistrationError,
+    PluginLoadError,
+    RegistryError,
+    UnknownComponentError,
+)
+
+T = TypeVar("T")
+
+VERSIONED_NAME = re.compile(r"^[a-z][a-z0-9_]*(?:\.[a-z][a-z0-9_]*)*\.v[0-9]+$")
+PLAIN_NAME = re.compile(r"^[a-z][a-z0-9_]*(?:\.[a-z][a-z0-9_]*)*$")
+
+
+@dataclass(frozen=True)
+class Entry(Generic[T]):
+    """One registered component."""
+
+    name: str
+    obj: T
+    origin: str
+    source: str  # "builtin", "user" or "entry point"
+
+    @property
+    def base(self) -> str:
+        """The name without its ``.vN`` suffix."""
+        return split_version(self.name)[0]
+
+    @property
+    def version(self) -> int | None:
+        """The ``N`` of ``.vN``, or None for an unversioned name."""
+        return split_version(self.name)[1]
+
+    @property
+    def summary(self) -> str:
+        """The component's ``description`` text if it has one, else its docstring's first line."""
+        description = getattr(self.obj, "description", None)
+        if isinstance(description, str) and description.strip():
+            return description.strip().splitlines()[0]
+        doc = getattr(self.obj, "__doc__", None) or ""
+        return doc.strip().splitlines()[0] if doc.strip() else ""
+
+
+def split_version(name: str) -> tuple[str, int | None]:
+    """``"rolling.v2"`` -> ``("rolling", 2)``; ``"hammer"`` -> ``("hammer", None)``."""
+    match = re.match(r"^(.*)\.v([0-9]+)$", name)
+    return (match.group(1), int(match.group(2))) if match else (name, None)
+
+
+def origin_of(obj: Any) -> str:
+    """Where an object was defined: ``module:qualname`` of it (or of its class, for instances).
+
+    Re-running a notebook cell that defines the same function gives the same origin, so the
+    re-registration replaces the old one quietly.
+    """
+    target = obj if hasattr(obj, "__qualname__") else type(obj)
+    return f"{getattr(target, '__module__', '?')}:{getattr(target, '__qualname__', repr(target))}"
+
+
+class Registry(Generic[T]):
+    """A named collection of components of one kind.
+
+    Args:
+        kind: Plural noun of what it holds (``"validators"``); the entry-point group is
+            ``prompt2craft.<kind>``.
+        builtin_modules: Modules that register the built-in components; imported on first use.
+        versioned: Names must end in ``.vN`` (True for code components; categories are plain).
+        check: Called with ``(name, obj)`` at registration; raises to refuse a malformed component
+            (checked when registered, not when first called).
+
+    Example:
+        >>> @function_tests.register("tips_over.v1")      # doctest: +SKIP
+        ... def tips_over(craft, rng): ...
+    """
+
+    def __init__(
+        self,
+        kind: str,
+        *,
+        builtin_modules: tuple[str, ...] = (),
+        versioned: bool = True,
+        check: Callable[[str, Any], None] | None = None,
+    ) -> None:
+        self.kind = kind
+        self.group = f"prompt2craft.{kind}"
+        self.versioned = versioned
+        self._builtin_modules = builtin_modules
+        self._check = check
+        self._entries: dict[str, Entry[T]] = {}
+        self._builtins_loaded = False
+        self._loading_builtins = False
+        self._entry_points_loaded = False
+        self._plugin_errors: dict[str, str] = {}
+        self._lock = threading.RLock()
+
+    # ------------------------------------------------------------------ registration
+
+    def register(
+        self, name: str, obj: T | None = None, *, override: bool = False, origin: str | None = None
+    ) -> Any:
+        """Register ``obj`` under ``name``; without ``obj``, return a decorator.
+
+        Re-registering a name from the same origin (same module and qualified name, e.g. a
+        re-run notebook cell) replaces the old entry. From another origin it raises
+        ``DuplicateRegistrationError`` unless ``override=True``. ``origin`` overrides where the
+        component is said to come from (data components such as categories pass their file).
+        """
+        if obj is None:
+
+            def decorator(target: T) -> T:
+                self.register(name, target, override=override, origin=origin)
+                return target
+
+            return decorator
+        self._validate_name(name)
+        if self._check is not None:
+            try:
+                self._check(name, obj)
+            except RegistryError:
+                raise
+            except Exception as error:
+                raise RegistryError(f"cannot register {name!r} as one of the {self.kind}: {error}") from error
+        origin = origin or origin_of(obj)
+        source = "builtin" if origin.startswith(("prompt2craft.", "prompt2craft/")) else "user"
+        self._add(Entry(name, obj, origin, source), override=override)
+        return obj
+
+    def unregister(self, name: str) -> None:
+        """Remove a component (raises ``UnknownComponentError`` if absent)."""
+        with self._lock:
+            self._load_builtins()
+            if name not in self._entries:
+                raise self._unknown(name)
+            del self._entries[name]
+
+    def _add(self, entry: Entry[T], *, override: bool) -> None:
+        with self._lock:
+            self._load_builtins()
+            existing = self._entries.get(entry.name)
+            if existing is not None and existing.origin != entry.origin and not override:
+                raise DuplicateRegistrationError(
+                    f"{entry.name!r} is already registered in {self.kind} by {existing.origin} "
+                    f"({existing.source}); {entry.origin} cannot replace it. Choose another name "
+                    f"(e.g. a new version {entry.base}.v{(existing.version or 0) + 1}) or pass "
+                    f"override=True."
+                )
+            self._entries[entry.name] = entry
+
+    def _validate_name(self, name: str) -> None:
+        pattern = VERSIONED_NAME if self.versioned else PLAIN_NAME
+        if not isinstance(name, str) or not pattern.match(name):
+            example = "'rolling.v1' or 'my_lab.tips_over.v2'" if self.versioned else "'hammer'"
+            rule = (
+                "lowercase letters, digits and '_', dot-separated, ending in a version '.vN'"
+                if self.versioned
+                else "lowercase letters, digits and '_', optionally dot-separated"
+            )
+            raise RegistryError(f"invalid name {name!r} for {self.kind}: use {rule}, e.g. {example}")
+
+    # ------------------------------------------------------------------ lookup
+
+    def get(self, name: str) -> T:
+        """The component of that name; a name without ``.vN`` gives its latest version.
+
+        Raises:
+            UnknownComponentError: (a ``LookupError``) with close matches and every name.
+        """
+        entry = self.entry(name)
+        return entry.obj
+
+    def entry(self, name: str) -> Entry[T]:
+        """The ``Entry`` (name, object, origin, source) for ``name``; see ``get``."""
+        with self._lock:
+            self._load_builtins()
+            found = self._find(name)
+            if found is None and not self._entry_points_loaded:
+                self._load_entry_points()
+                found = self._find(name)
+            if found is None:
+                raise self._unknown(name)
+            return found
+
+    def _find(self, name: str) -> Entry[T] | None:
+        if name in self._entries:
+            return self._entries[name]
+        versions = [e for e in self._entries.values() if e.base == name and e.version is not None]
+        return max(versions, key=lambda e: e.version or 0) if versions else None
+
+    def _unknown(self, name: str) -> UnknownComponentError:
+        names = sorted(self._entries)
+        candidates = names + sorted({e.base for e in self._entries.values()})
+        close = difflib.get_close_matches(str(name), candidates, n=3, cutoff=0.5)
+        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        plugin = self._plugin_errors.get(name)
+        plugin_hint = f" (its entry point failed to load: {plugin})" if plugin else ""
+        listing = ", ".join(names) if names else "(none registered)"
+        return UnknownComponentError(
+            f"{self.kind} has no {name!r}{plugin_hint}.{hint} Registered {self.kind}: {listing}. Register one with "
+            f"prompt2craft.{self.kind}.register(name, obj)."
+        )
+
+    def names(self) -> list[str]:
+        """Every registered name, sorted (entry points included)."""
+        return [entry.name for entry in self.entries()]
+
+    def entries(self) -> list[Entry[T]]:
+        """Every entry, sorted by name (entry points included)."""
+        with self._lock:
+            self._load_builtins()
+            self._load_entry_points()
+            return [self._entries[name] for name in sorted(self._entries)]
+
+    def latest(self) -> list[Entry[T]]:
+        """Only the latest version of each base name."""
+        best: dict[str, Entry[T]] = {}
+        for entry in self.entries():
+            current = best.get(entry.base)
+            if current is None or (entry.version or 0) > (current.version or 0):
+                best[entry.base] = entry
+        return [best[base] for base in sorted(best)]
+
+    def __contains__(self, name: object) -> bool:
+        if not isinstance(name, str):
+            return False
+        try:
+            self.entry(name)
+        except UnknownComponentError:
+            return False
+        return True
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
+
+    def __len__(self) -> int:
+        return len(self.names())
+
+    # ------------------------------------------------------------------ loading
+
+    def _load_builtins(self) -> None:
+        if self._builtins_loaded or self._loading_builtins:
+            return
+        self._loading_builtins = True  # the modules register into this registry while importing
+        try:
+            for module in self._builtin_modules:
+                importlib.import_module(module)
+            self._builtins_loaded = True
+        finally:
+            self._loading_builtins = False
+
+    def _load_entry_points(self) -> None:
+        if self._entry_points_loaded:
+            return
+        self._entry_points_loaded = True
+        for point in metadata.entry_points(group=self.group):
+            if point.name in self._entries:
+                warnings.warn(
+                    f"entry point {point.value!r} of group {self.group} is skipped: {point.name!r} "
+                    f"is already registered by {self._entries[point.name].origin}",
+                    stacklevel=3,
+                )
+                continue
+            try:
+                self._validate_name(point.name)
+                obj = point.load()
+                if self._check is not None:
+                    self._check(point.name, obj)
+            except Exception as error:  # a broken plugin must not break the library
+                self._plugin_errors[point.name] = f"{type(error).__name__}: {error}"
+                warnings.warn(
+                    f"could not load {self.kind} plugin {point.name!r} ({point.value}): "
+                    f"{type(error).__name__}: {error}",
+                    stacklevel=3,
+                )
+                continue
+            self._entries[point.name] = Entry(point.name, obj, point.value, "entry point")
+
+    def load_plugin(self, name: str) -> T:
+        """Load one entry point by name and raise ``PluginLoadError`` if it fails."""
+        self._load_entry_points()
+        if name in self._plugin_errors:
+            raise PluginLoadError(f"{self.kind} plugin {name!r} failed to load: {self._plugin_errors[name]}")
+        return self.get(name)
+
+    # ------------------------------------------------------------------ display
+
+    def _rows(self) -> list[tuple[str, str, str, str]]:
+        return [(e.name, e.source, e.origin, e.summary) for e in self.entries()]
+
+    def __repr__(self) -> str:
+        rows = self._rows()
+        header = ("name", "source", "origin", "summary")
+        if not rows:
+            return f"<Registry {self.kind}: empty>"
+        widths = [max(len(header[i]), *(len(r[i]) for r in rows)) for i in range(3)]
+        lines = [f"Registry {self.kind} ({len(rows)}):"]
+        fmt = "  {:<%d}  {:<%d}  {:<%d}  {}" % tuple(widths)
+        lines.append(fmt.format(*header))
+        lines += [fmt.format(*row) for row in rows]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        cells = "".join(
+            "<tr>" + "".join(f"<td>{html.escape(value)}</td>" for value in row) + "</tr>"
+            for row in self._rows()
+        )
+        return (
+            f"<b>Registry {html.escape(self.kind)}</b> ({len(self)})"
+            "<table><tr><th>name</th><th>source</th><th>origin</th><th>summary</th></tr>"
+            f"{cells}</table>"
+        )
+
+
+def _check_llm_backend(name: str, obj: Any) -> None:
+    if not callable(obj):
+        raise RegistryError(
+            f"an LLM backend must be a class or factory returning an object with "
+            f"complete(request) -> LLMResponse; {name!r} is {type(obj).__name__}"
+        )
+
+
+def _check_validator(name: str, obj: Any) -> None:
+    stage = getattr(obj, "stage", None)
+    if stage not in ("format", "position") or not callable(getattr(obj, "check", None)):
+        raise RegistryError(
+            f"a validator needs a 'stage' of 'format' or 'position' and a check(context) -> "
+            f"StageReport method; {name!r} has stage={stage!r}"
+        )
+
+
+llm_backends: Registry[Any] = Registry(
+    "llm_backends", builtin_modules=("prompt2craft.llm.offline",), check=_check_llm_backend
+)
+"""LLM backends: factories taking keyword options and returning an object with ``complete``."""
+
+geometry_kernels: Registry[Any] = Registry("geometry_kernels")
+"""Geometry kernels (solids, booleans, exterior meshes); ``manifold`` arrives with placement."""
+
+validators: Registry[Any] = Registry(
+    "validators", builtin_modules=("prompt2craft.plan.checks",), check=_check_validator
+)
+"""Validators: objects with ``stage`` (``format``/``position``) and ``check(context)``."""
+
+function_tests: Registry[Any] = Registry("function_tests")
+"""Physics function tests (``hit``, ``support``, ``rolling`` and users' own)."""
+
+categories: Registry[Any] = Registry(
+    "categories", builtin_modules=("prompt2craft.category",), versioned=False
+)
+"""Object categories: a template plan plus heuristics and the target function."""
+
+ALL_REGISTRIES: tuple[Registry[Any], ...] = (
+    llm_backends,
+    geometry_kernels,
+    validators,
+    function_tests,
+    categories,
+)

@@ -1,0 +1,81 @@
+"""Stage outcomes: a ``Failure`` (stable code + feedback message) and the ``StageReport`` of one stage."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, computed_field
+
+Stage = Literal["llm", "format", "position", "physics"]
+"""The pipeline stages that can fail; the paper's failure table uses format / position / physics."""
+
+
+class Failure(BaseModel):
+    """One problem found by a stage.
+
+    Attributes:
+        code: Stable machine code, ``<stage>.<reason>`` (e.g. ``format.bad_enum``). Tests and
+            reports key on it; it never changes meaning between releases.
+        message: Text written to be sent back to the LLM as feedback: what is wrong, where, and
+            what is allowed.
+        location: Where in the answer the problem is (e.g. ``part 'Leg_1' > Connections[0] >
+            to_face``), or ``None`` when it concerns the whole answer.
+        details: Measured or offending values (JSON-serialisable).
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    code: str
+    message: str
+    location: str | None = None
+    details: dict[str, Any] = Field(default_factory=dict)
+
+    @property
+    def stage(self) -> str:
+        """The stage prefix of the code (``format``, ``position``, ``physics``, ``llm``)."""
+        return self.code.split(".", 1)[0]
+
+    def __str__(self) -> str:
+        return f"[{self.code}] {self.message}"
+
+
+class StageReport(BaseModel):
+    """What one stage found: ``ok`` is true exactly when ``failures`` is empty.
+
+    Attributes:
+        stage: The stage that produced the report.
+        failures: Every problem found, in the order found.
+        warnings: Non-fatal notes (e.g. an ignored field); never affect ``ok``.
+        measurements: Values the stage measured (JSON-serialisable).
+        duration_s: Wall time of the stage in seconds.
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    stage: Stage
+    failures: tuple[Failure, ...] = ()
+    warnings: tuple[str, ...] = ()
+    measurements: dict[str, Any] = Field(default_factory=dict)
+    duration_s: float = 0.0
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def ok(self) -> bool:
+        """True when the stage found no failure."""
+        return not self.failures
+
+    @property
+    def codes(self) -> list[str]:
+        """The failure codes, in order."""
+        return [failure.code for failure in self.failures]
+
+    def feedback(self) -> str:
+        """The failures as one text for the LLM (empty when ``ok``)."""
+        return "\n".join(f"- {failure.message}" for failure in self.failures)
+
+    def __str__(self) -> str:
+        if self.ok:
+            return f"{self.stage}: ok"
+        lines = [f"{self.stage}: {len(self.failures)} failure(s)"]
+        lines += [f"  {failure}" for failure in self.failures]
+        return "\n".join(lines)
