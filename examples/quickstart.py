@@ -13,10 +13,7 @@ import prompt2craft as p2c
 def main(category: str = "truck", image: str | None = None) -> p2c.PlanResult:
     prompt = p2c.build_prompt(category, image)  # text + image parts for the LLM
     backend = p2c.get_backend("offline")  # swap for a real provider with one string later
-    request = p2c.LLMRequest(
-        messages=prompt.messages, category=category, function=prompt.function
-    )
-    answer = backend.complete(request)
+    answer = backend.complete(prompt.to_request())
     result = p2c.parse_plan(answer.text)  # format validation against the default scene
     print(result.report)
     if result.ok:
