@@ -1,0 +1,443 @@
+"""The ``prompt2craft`` command line: subcommands, outputs, JSON shape and exit codes."""
+
+from __future__ import annotations
+
+import json
+import re
+import shlex
+import struct
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import pytest
+
+from prompt2craft.cli import main
+from prompt2craft.registry import categories
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "examples" / "responses"
+VALID_ANSWER = EXAMPLES / "hammer.md"
+BROKEN_ANSWER = EXAMPLES / "hammer_broken.md"
+SUBCOMMANDS = ("validate", "categories", "template", "scene", "schema", "prompt")
+
+SMALL_SCENE = """\
+name = "hammer-kit"
+description = "just enough for the hammer template"
+objects = [
+  { name = "block_100x30x30", shape = "cuboid", size_mm = [100, 30, 30] },
+  { name = "rod_d20_l200", shape = "cylinder", diameter_mm = 20, length_mm = 200 },
+]
+"""
+
+
+def run(capsys: pytest.CaptureFixture[str], *args: str | Path) -> tuple[int, str, str]:
+    """Run ``main`` in-process; return (exit code, stdout, stderr)."""
+    try:
+        code = main([str(arg) for arg in args])
+    except SystemExit as exit_:  # argparse's --help, --version and argument errors
+        code = exit_.code if isinstance(exit_.code, int) else 2
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_usage_error(code: int, err: str, *needles: str) -> None:
+    assert code == 2
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, f"{needle!r} not in stderr: {err!r}"
+
+
+@pytest.fixture
+def hammer_plan(tmp_path: Path) -> Path:
+    """The hammer template written to a file, as ``prompt2craft template hammer --out`` does."""
+    path = tmp_path / "hammer.json"
+    path.write_text(categories.get("hammer").template_json(), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def small_scene(tmp_path: Path) -> Path:
+    path = tmp_path / "kit.toml"
+    path.write_text(SMALL_SCENE, encoding="utf-8")
+    return path
+
+
+# ----------------------------------------------------------------------------------------- help
+
+
+def test_module_help_in_a_subprocess_lists_every_subcommand() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "prompt2craft", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    for command in SUBCOMMANDS:
+        assert re.search(rf"^\s+{command}\s+\S", done.stdout, re.MULTILINE), command
+
+
+def test_help_in_process(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "--help")
+    assert code == 0
+    assert "Exit codes" in out
+    assert all(command in out for command in SUBCOMMANDS)
+
+
+def test_version_comes_from_package_metadata(capsys: pytest.CaptureFixture[str]) -> None:
+    from importlib import metadata
+
+    code, out, _ = run(capsys, "--version")
+    assert code == 0
+    assert out.strip() == f"prompt2craft {metadata.version('prompt2craft')}"
+
+
+def test_no_command_prints_help_and_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys)
+    assert code == 2
+    assert out == ""
+    assert "validate" in err
+
+
+def test_bad_arguments_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(capsys, "validate")[0] == 2
+    assert run(capsys, "frobnicate")[0] == 2
+    assert run(capsys, "categories", "--bogus")[0] == 2
+
+
+# ----------------------------------------------------------------------------------------- validate
+
+
+def test_validate_template_file_is_ok(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path
+) -> None:
+    code, out, err = run(capsys, "validate", hammer_plan)
+    assert code == 0, out + err
+    assert out.splitlines()[0].startswith("ok: 2 parts, valid against scene 'prompt2craft-default'")
+
+
+def test_validate_example_answer_is_ok(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "validate", VALID_ANSWER)
+    assert code == 0, out + err
+    assert out.startswith("ok: 2 parts")
+
+
+def test_validate_json_of_a_valid_plan(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path
+) -> None:
+    code, out, _ = run(capsys, "validate", hammer_plan, "--json")
+    assert code == 0
+    result = json.loads(out)
+    assert result["ok"] is True
+    assert result["failures"] == []
+    assert result["stages"] == ["format"]
+    assert result["scene"] == "prompt2craft-default"
+    assert result["file"] == str(hammer_plan)
+    assert result["parts"] == 2
+    assert isinstance(result["warnings"], list)
+    assert [part["Name"] for part in result["plan"]] == ["Head_1", "Handle_1"]
+    assert result["plan"] == json.loads(hammer_plan.read_text(encoding="utf-8"))
+
+
+def test_validate_broken_answer_lists_every_failure(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "validate", BROKEN_ANSWER)
+    assert code == 1, out + err
+    assert out.startswith("invalid:")
+    codes = re.findall(r"\[(format\.[a-z_]+)\]", out)
+    assert len(codes) >= 4, out
+    assert "steel_head_100x30x30" in out
+    assert "Head_2" in out
+
+
+def test_validate_broken_answer_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "validate", BROKEN_ANSWER, "--json")
+    assert code == 1
+    result = json.loads(out)
+    assert result["ok"] is False
+    assert result["plan"] is None
+    assert result["stages"] == ["format"]
+    failures = result["failures"]
+    assert len(failures) >= 4
+    for failure in failures:
+        assert set(failure) >= {"code", "message", "location", "stage", "details"}
+        assert failure["code"].startswith("format.")
+        assert failure["stage"] == "format"
+        assert failure["message"]
+    messages = " ".join(failure["message"] for failure in failures)
+    assert "steel_head_100x30x30" in messages
+    assert "Head_2" in messages
+    assert "VERTICAL" in messages
+
+
+def test_validate_raw_answer_with_prose_around_json(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    answer = tmp_path / "answer.txt"
+    answer.write_text(
+        "Here is my hammer, adapted from the template:\n\n"
+        + categories.get("hammer").template_json()
+        + "\n\nThe head is on top, as the heuristics ask. Hope this helps!\n",
+        encoding="utf-8",
+    )
+    code, out, err = run(capsys, "validate", answer)
+    assert code == 0, out + err
+
+
+def test_validate_answer_without_any_json_fails_validation(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    answer = tmp_path / "answer.md"
+    answer.write_text("I am sorry, I cannot build a hammer from these objects.", encoding="utf-8")
+    code, out, _ = run(capsys, "validate", answer, "--json")
+    assert code == 1
+    assert json.loads(out)["failures"]
+
+
+def test_validate_missing_file_is_a_usage_error(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    missing = tmp_path / "nope.json"
+    code, out, err = run(capsys, "validate", missing)
+    assert out == ""
+    assert_usage_error(code, err, "cannot read", str(missing), "prompt2craft template")
+
+
+def test_validate_missing_file_with_json_still_reports_on_stderr(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, out, err = run(capsys, "validate", tmp_path / "nope.json", "--json")
+    assert out == ""
+    assert_usage_error(code, err, "cannot read")
+
+
+def test_validate_a_directory_is_a_usage_error(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, _, err = run(capsys, "validate", tmp_path)
+    assert_usage_error(code, err, "cannot read")
+
+
+def test_validate_scene_with_syntax_error(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, hammer_plan: Path
+) -> None:
+    scene = tmp_path / "broken.toml"
+    scene.write_text('name = "x"\nobjects = [ { name = "a", shape = \n', encoding="utf-8")
+    code, out, err = run(capsys, "validate", hammer_plan, "--scene", scene, "--json")
+    assert out == ""
+    assert_usage_error(code, err, str(scene), "TOML", "--scene")
+
+
+def test_validate_scene_with_invalid_object(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, hammer_plan: Path
+) -> None:
+    scene = tmp_path / "bad.toml"
+    scene.write_text(
+        'objects = [ { name = "flat", shape = "cuboid", size_mm = [10, -5, 10] } ]\n',
+        encoding="utf-8",
+    )
+    code, _, err = run(capsys, "validate", hammer_plan, "--scene", scene)
+    assert_usage_error(code, err, str(scene), "flat")
+
+
+def test_validate_missing_scene_file(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, hammer_plan: Path
+) -> None:
+    code, _, err = run(capsys, "validate", hammer_plan, "--scene", tmp_path / "none.toml")
+    assert_usage_error(code, err, "none.toml")
+
+
+def test_validate_against_a_custom_scene(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path, small_scene: Path
+) -> None:
+    code, out, _ = run(capsys, "validate", hammer_plan, "--scene", small_scene)
+    assert code == 0
+    assert "valid against scene 'hammer-kit'" in out
+    # The example answer uses block_120x60x40, which this scene does not have.
+    code, out, _ = run(capsys, "validate", VALID_ANSWER, "--scene", small_scene, "--json")
+    assert code == 1
+    result = json.loads(out)
+    assert result["scene"] == "hammer-kit"
+    assert any("block_120x60x40" in failure["message"] for failure in result["failures"])
+
+
+@pytest.mark.parametrize("name", categories.names())
+def test_every_shipped_template_validates(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, name: str
+) -> None:
+    path = tmp_path / f"{name}.json"
+    code, _, _ = run(capsys, "template", name, "--out", path)
+    assert code == 0
+    code, out, err = run(capsys, "validate", path)
+    assert code == 0, out + err
+
+
+# ----------------------------------------------------------------------------------------- others
+
+
+def test_categories_lists_function_and_part_count(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "categories")
+    assert code == 0
+    assert re.search(r"^hammer\s+hit\s+2\s", out, re.MULTILINE), out
+    code, out, _ = run(capsys, "categories", "--json")
+    rows = {row["name"]: row for row in json.loads(out)}
+    assert set(rows) == set(categories.names())
+    assert rows["hammer"]["function"] == "hit"
+    assert rows["hammer"]["parts"] == 2
+
+
+def test_template_prints_paper_json(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "template", "hammer")
+    assert code == 0
+    assert json.loads(out) == json.loads(categories.get("hammer").template_json())
+
+
+def test_template_out_writes_the_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    path = tmp_path / "t.json"
+    code, out, err = run(capsys, "template", "hammer", "--out", path)
+    assert code == 0
+    assert out == ""
+    assert str(path) in err
+    assert json.loads(path.read_text(encoding="utf-8"))[0]["Name"] == "Head_1"
+
+
+def test_template_out_to_unwritable_path(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, _, err = run(capsys, "template", "hammer", "--out", tmp_path / "no" / "dir" / "t.json")
+    assert_usage_error(code, err, "cannot write")
+
+
+def test_unknown_category_suggests_a_name(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "template", "hamer")
+    assert out == ""
+    assert_usage_error(code, err, "Did you mean 'hammer'")
+    code, _, err = run(capsys, "prompt", "hamer")
+    assert_usage_error(code, err, "Did you mean 'hammer'")
+
+
+def test_scene_lists_the_default_objects(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "scene")
+    assert code == 0
+    assert "prompt2craft-default" in out
+    assert "rod_d20_l200: cylinder, diameter 20 mm, length 200 mm" in out
+    code, out, _ = run(capsys, "scene", "--json")
+    scene = json.loads(out)
+    assert scene["name"] == "prompt2craft-default"
+    assert len(scene["objects"]) == 41
+    assert {"name": "block_100x30x30", "shape": "cuboid", "size_mm": [100, 30, 30]} in (
+        scene["objects"]
+    )
+
+
+def test_scene_from_a_file(capsys: pytest.CaptureFixture[str], small_scene: Path) -> None:
+    code, out, _ = run(capsys, "scene", "--scene", small_scene, "--json")
+    assert code == 0
+    assert [obj["name"] for obj in json.loads(out)["objects"]] == [
+        "block_100x30x30",
+        "rod_d20_l200",
+    ]
+
+
+def test_schema_is_the_plan_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
+    from prompt2craft.plan.models import plan_json_schema
+
+    code, out, _ = run(capsys, "schema")
+    assert code == 0
+    schema = json.loads(out)
+    assert schema == plan_json_schema()
+    assert schema["type"] == "array"
+    assert "Available_obj" in json.dumps(schema)
+
+
+def test_prompt_text_names_the_category_and_the_objects(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "prompt", "hammer")
+    assert code == 0, err
+    assert "hammer" in out.lower()
+    assert "rod_d20_l200" in out
+    assert "Head_1" in out  # the template is part of the prompt
+
+
+def test_prompt_json_is_chat_messages(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(capsys, "prompt", "hammer", "--json")
+    assert code == 0, err
+    messages = json.loads(out)
+    assert isinstance(messages, list) and messages
+    assert all(message["role"] in ("system", "user", "assistant") for message in messages)
+    assert "rod_d20_l200" in out
+
+
+def test_prompt_uses_the_given_scene(capsys: pytest.CaptureFixture[str], small_scene: Path) -> None:
+    code, out, err = run(capsys, "prompt", "hammer", "--scene", small_scene)
+    assert code == 0, err
+    assert "rod_d20_l200" in out
+    assert "drum_d100_l100" not in out  # a default-scene object not in the kit
+
+
+def _tiny_png() -> bytes:
+    """A valid 2 x 2 RGB PNG, built without an imaging library."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    header = struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0)
+    rows = b"".join(b"\x00" + b"\xc8\x50\x20" * 2 for _ in range(2))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", zlib.compress(rows))
+        + chunk(b"IEND", b"")
+    )
+
+
+def test_prompt_with_an_image_adds_an_image_part(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    image = tmp_path / "hammer.png"
+    image.write_bytes(_tiny_png())
+    code, out, err = run(capsys, "prompt", "hammer", "--image", image, "--json")
+    assert code == 0, err
+    assert "data:image/png;base64," in out
+
+
+def test_prompt_image_errors_are_usage_errors(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, _, err = run(capsys, "prompt", "hammer", "--image", tmp_path / "missing.png")
+    assert_usage_error(code, err, "missing.png")
+    not_an_image = tmp_path / "notes.png"
+    not_an_image.write_text("this is not a picture", encoding="utf-8")
+    code, _, err = run(capsys, "prompt", "hammer", "--image", not_an_image)
+    assert_usage_error(code, err, "notes.png")
+
+
+# ----------------------------------------------------------------------------------------- README
+
+
+def _readme_commands() -> list[str]:
+    """The commands of the README's first shell block (the fresh-machine quick start)."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```(?:bash|sh|shell)\n(.*?)```", text, re.DOTALL)
+    assert block, "README.md has no shell block"
+    return [line.strip() for line in block.group(1).splitlines() if line.strip()]
+
+
+def test_readme_opens_with_install_and_main_job_then_tests() -> None:
+    commands = _readme_commands()
+    assert len(commands) == 2
+    assert commands[0].startswith("pip install . && prompt2craft ")
+    assert commands[1] == 'pip install ".[test]" && python -m pytest -q'
+
+
+def test_readme_main_job_runs(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(REPO)
+    job = _readme_commands()[0].split("&&", 1)[1]
+    argv = shlex.split(job)
+    assert argv[0] == "prompt2craft"
+    code, out, err = run(capsys, *argv[1:])
+    assert code == 0, out + err

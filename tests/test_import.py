@@ -1,0 +1,57 @@
+"""Importing prompt2craft (and its CLI) stays light: no heavy engine is imported at import time."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+HEAVY_MODULES = ("litellm", "mujoco", "coal", "manifold3d", "trimesh", "PIL", "scipy")
+"""Imported only inside the stage or backend that needs them (litellm alone takes seconds)."""
+
+
+def heavy_modules_after(statement: str) -> list[str]:
+    """Run ``statement`` in a fresh interpreter; return the heavy modules it left imported."""
+    code = (
+        "import json, sys\n"
+        f"{statement}\n"
+        f"heavy = {list(HEAVY_MODULES)!r}\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in heavy)))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import prompt2craft",
+        "import prompt2craft.cli",
+        "from prompt2craft.cli import build_parser; build_parser().format_help()",
+    ],
+)
+def test_import_does_not_load_heavy_modules(statement: str) -> None:
+    assert heavy_modules_after(statement) == []
+
+
+def test_the_check_sees_a_heavy_import() -> None:
+    """The probe itself works: importing a heavy module is reported."""
+    assert "scipy" in heavy_modules_after("import scipy")
+
+
+def test_readme_python_example_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README's Python block runs as written (from the repository root)."""
+    import re
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    readme = (repo / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"```python\n(.*?)```", readme, re.DOTALL)
+    assert block, "README.md has no python block"
+    monkeypatch.chdir(repo)
+    exec(compile(block.group(1), "README.md", "exec"), {})
