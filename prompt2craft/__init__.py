@@ -1,4 +1,4 @@
-"""prompt2craft: functional craft assemblies from an image with LLMs (``import prompt2craft as p2c``).
+"""prompt2craft: functional craft assemblies from an image with LLMs (`import prompt2craft as p2c`).
 
 Names are loaded on first use, so ``import prompt2craft`` stays light (no litellm, mujoco, coal,
 manifold3d, trimesh or Pillow).

@@ -1,4 +1,4 @@
-"""Object categories: a template craft plan, its heuristics and its target function, from JSON files."""
+"""Object categories: a template plan, its heuristics and its target function, from JSON files."""
 
 from __future__ import annotations
 
@@ -57,7 +57,9 @@ class Category(BaseModel):
         return self.template.to_json(indent=indent)
 
     def __str__(self) -> str:
-        parts = ", ".join(f"{name}: {count}" for name, count in self.heuristics.minimal_parts.items())
+        parts = ", ".join(
+            f"{name}: {count}" for name, count in self.heuristics.minimal_parts.items()
+        )
         return (
             f"Category {self.name!r} (function {self.function!r}), template with "
             f"{len(self.template)} parts; minimal parts {{{parts}}}"
@@ -121,7 +123,9 @@ def _register_builtins() -> None:
     folder = resources.files("prompt2craft").joinpath("data", "templates")
     for item in sorted(folder.iterdir(), key=lambda entry: entry.name):
         if item.name.endswith(".json"):
-            category = parse_category(item.read_text("utf-8"), source=f"prompt2craft/data/templates/{item.name}")
+            category = parse_category(
+                item.read_text("utf-8"), source=f"prompt2craft/data/templates/{item.name}"
+            )
             categories.register(
                 category.name, category, origin=f"prompt2craft/data/templates/{item.name}"
             )

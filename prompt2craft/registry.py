@@ -1,4 +1,4 @@
-"""The extension points: one generic ``Registry`` and its instances (backends, kernels, validators, …).
+"""The extension points: one generic ``Registry`` and its instances (backends, validators, …).
 
 Names are lowercase and versioned (``rolling.v1``); ``get("rolling")`` returns the latest version.
 Built-in components are registered when a registry is first used (their modules are light);
@@ -139,7 +139,9 @@ class Registry(Generic[T]):
             except RegistryError:
                 raise
             except Exception as error:
-                raise RegistryError(f"cannot register {name!r} as one of the {self.kind}: {error}") from error
+                raise RegistryError(
+                    f"cannot register {name!r} as one of the {self.kind}: {error}"
+                ) from error
         origin = origin or origin_of(obj)
         source = "builtin" if origin.startswith(("prompt2craft.", "prompt2craft/")) else "user"
         self._add(Entry(name, obj, origin, source), override=override)
@@ -175,7 +177,9 @@ class Registry(Generic[T]):
                 if self.versioned
                 else "lowercase letters, digits and '_', optionally dot-separated"
             )
-            raise RegistryError(f"invalid name {name!r} for {self.kind}: use {rule}, e.g. {example}")
+            raise RegistryError(
+                f"invalid name {name!r} for {self.kind}: use {rule}, e.g. {example}"
+            )
 
     # ------------------------------------------------------------------ lookup
 
@@ -209,13 +213,16 @@ class Registry(Generic[T]):
     def _unknown(self, name: str) -> UnknownComponentError:
         names = sorted(self._entries)
         candidates = names + sorted({e.base for e in self._entries.values()})
-        close = difflib.get_close_matches(str(name), candidates, n=3, cutoff=0.5)
+        close = list(
+            dict.fromkeys(difflib.get_close_matches(str(name), candidates, n=3, cutoff=0.5))
+        )
         hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
         plugin = self._plugin_errors.get(name)
         plugin_hint = f" (its entry point failed to load: {plugin})" if plugin else ""
         listing = ", ".join(names) if names else "(none registered)"
         return UnknownComponentError(
-            f"{self.kind} has no {name!r}{plugin_hint}.{hint} Registered {self.kind}: {listing}. Register one with "
+            f"{self.kind} has no {name!r}{plugin_hint}.{hint} Registered {self.kind}: {listing}. "
+            f"Register one with "
             f"prompt2craft.{self.kind}.register(name, obj)."
         )
 
@@ -298,7 +305,9 @@ class Registry(Generic[T]):
         """Load one entry point by name and raise ``PluginLoadError`` if it fails."""
         self._load_entry_points()
         if name in self._plugin_errors:
-            raise PluginLoadError(f"{self.kind} plugin {name!r} failed to load: {self._plugin_errors[name]}")
+            raise PluginLoadError(
+                f"{self.kind} plugin {name!r} failed to load: {self._plugin_errors[name]}"
+            )
         return self.get(name)
 
     # ------------------------------------------------------------------ display
@@ -313,7 +322,7 @@ class Registry(Generic[T]):
             return f"<Registry {self.kind}: empty>"
         widths = [max(len(header[i]), *(len(r[i]) for r in rows)) for i in range(3)]
         lines = [f"Registry {self.kind} ({len(rows)}):"]
-        fmt = "  {:<%d}  {:<%d}  {:<%d}  {}" % tuple(widths)
+        fmt = "  " + "  ".join(f"{{:<{width}}}" for width in widths) + "  {}"
         lines.append(fmt.format(*header))
         lines += [fmt.format(*row) for row in rows]
         return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""Stage outcomes: a ``Failure`` (stable code + feedback message) and the ``StageReport`` of one stage."""
+"""Stage outcomes: a ``Failure`` (stable code + feedback message) and a stage's ``StageReport``."""
 
 from __future__ import annotations
 

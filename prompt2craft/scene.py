@@ -1,4 +1,4 @@
-"""The available objects: cuboids and cylinders (mm), the default 41-object scene and scene files."""
+"""The available objects: cuboids and cylinders (mm), the default 41-object scene, scene files."""
 
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ class CuboidObject(_SceneObjectBase):
         if isinstance(orientation, CylinderAxis | str) or len(orientation) != 3:
             return None
         given = sorted(float(d) for d in orientation)
-        if all(abs(a - b) <= 1e-6 for a, b in zip(given, sorted(self.size_mm))):
+        if all(abs(a - b) <= 1e-6 for a, b in zip(given, sorted(self.size_mm), strict=True)):
             x, y, z = (float(d) for d in orientation)
             return (x, y, z)
         return None
@@ -99,8 +99,7 @@ class CylinderObject(_SceneObjectBase):
     def describe(self) -> str:
         """One line for the prompt."""
         return (
-            f"{self.name}: cylinder, diameter {self.diameter_mm:g} mm, "
-            f"length {self.length_mm:g} mm"
+            f"{self.name}: cylinder, diameter {self.diameter_mm:g} mm, length {self.length_mm:g} mm"
         )
 
 
@@ -216,14 +215,18 @@ def load_scene(path: str | Path) -> Scene:
     return parse_scene(text, source=str(path), fmt="json" if path.suffix == ".json" else "toml")
 
 
-def parse_scene(text: str, *, source: str = "<scene>", fmt: Literal["toml", "json"] = "toml") -> Scene:
+def parse_scene(
+    text: str, *, source: str = "<scene>", fmt: Literal["toml", "json"] = "toml"
+) -> Scene:
     """Parse a scene from TOML or JSON text; ``source`` names it in error messages."""
     try:
         data = json.loads(text) if fmt == "json" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as error:
         raise SceneError(f"{source}: not valid {fmt.upper()}: {error}") from None
     if not isinstance(data, dict):
-        raise SceneError(f"{source}: a scene is a table with an 'objects' list, got {type(data).__name__}")
+        raise SceneError(
+            f"{source}: a scene is a table with an 'objects' list, got {type(data).__name__}"
+        )
     try:
         return Scene.model_validate(data)
     except ValidationError as error:
@@ -247,7 +250,9 @@ def parse_scene(text: str, *, source: str = "<scene>", fmt: Literal["toml", "jso
             "each object needs a name and shape = 'cuboid' with size_mm = [x, y, z], or "
             "shape = 'cylinder' with diameter_mm and length_mm (mm, > 0)"
         )
-        raise SceneError(f"{source}: invalid scene:\n" + "\n".join(problems) + f"\n({allowed})") from None
+        raise SceneError(
+            f"{source}: invalid scene:\n" + "\n".join(problems) + f"\n({allowed})"
+        ) from None
 
 
 def _object_lines(text: str) -> list[int]:
@@ -269,5 +274,7 @@ def _object_lines(text: str) -> list[int]:
 @lru_cache(maxsize=1)
 def default_scene() -> Scene:
     """The packaged default scene: 41 object types, 10-250 mm (cached; scenes are immutable)."""
-    text = resources.files("prompt2craft").joinpath("data", DEFAULT_SCENE_RESOURCE).read_text("utf-8")
+    text = (
+        resources.files("prompt2craft").joinpath("data", DEFAULT_SCENE_RESOURCE).read_text("utf-8")
+    )
     return parse_scene(text, source=f"prompt2craft/data/{DEFAULT_SCENE_RESOURCE}")

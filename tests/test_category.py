@@ -61,7 +61,11 @@ def test_template_contains_its_minimal_parts(name: str) -> None:
 def test_truck_minimal_parts_are_our_documented_choice() -> None:
     truck = p2c.get_category("truck")
     assert truck.heuristics.minimal_parts == {
-        "Chassis": 1, "Cabin": 1, "Cargo": 1, "Wheel": 4, "Axle": 2
+        "Chassis": 1,
+        "Cabin": 1,
+        "Cargo": 1,
+        "Wheel": 4,
+        "Axle": 2,
     }
     assert "does not list the truck's minimal parts" in truck.notes
 
@@ -70,7 +74,10 @@ def test_constraints_are_the_papers() -> None:
     assert p2c.get_category("bookshelf").heuristics.constraint == (
         "Each SHELF must be connected to two side panels."
     )
-    assert "The HEAD is typically placed towards the top" in p2c.get_category("hammer").heuristics.constraint
+    assert (
+        "The HEAD is typically placed towards the top"
+        in p2c.get_category("hammer").heuristics.constraint
+    )
     assert "must not collide with the DECK" in p2c.get_category("skateboard").heuristics.constraint
 
 
@@ -81,7 +88,9 @@ def test_rolling_templates_have_turning_function_parts() -> None:
         assert template.function_parts, name
         if function == "rolling":
             assert all(p.part_type == "Wheel" for p in template.function_parts)
-            assert any(c.contact_type.value == "Inserted" and not c.fixed for _, c in template.edges())
+            assert any(
+                c.contact_type.value == "Inserted" and not c.fixed for _, c in template.edges()
+            )
 
 
 def _category_dict(name: str = "mug") -> dict:
@@ -91,8 +100,12 @@ def _category_dict(name: str = "mug") -> dict:
         "description": "A can with a handle.",
         "heuristics": {"minimal_parts": {"Body": 1}, "constraint": "Keep it upright."},
         "template": [
-            {"Name": "Body_1", "Available_obj": "can_d60_l120", "Orientation": "TOP_BOTTOM",
-             "exec_function": True}
+            {
+                "Name": "Body_1",
+                "Available_obj": "can_d60_l120",
+                "Orientation": "TOP_BOTTOM",
+                "exec_function": True,
+            }
         ],
     }
 
@@ -127,7 +140,7 @@ def test_bad_category_file_names_file_and_fields(tmp_path: Path) -> None:
         load_category(path)
     message = str(info.value)
     assert str(path) in message
-    assert "heuristics.constraint" in message and "template.0.Orientation" in message
+    assert "heuristics.constraint" in message and "template.0.orientation" in message
     (tmp_path / "broken.json").write_text("{")
     with pytest.raises(CategoryError, match="not valid JSON"):
         load_category(tmp_path / "broken.json")

@@ -71,14 +71,42 @@ def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> No
     validator = p2c.validators.get(name)
     broken = p2c.CraftPlan.model_validate(
         [
-            {"Name": "A_1", "Available_obj": "no_such_object", "Orientation": "TOP_BOTTOM",
-             "Modifications": [{"Name": "H", "Align_x": "CENTER", "Align_y": "CENTER",
-                                "Align_z": "HIGH_LOW_FULL"}],
-             "Connections": [{"to_part": "A_1", "contact_type": "Surface", "type": "FIXED",
-                              "to_face": "TOP", "align_x": "CENTER", "align_y": "CENTER"}]},
-            {"Name": "A_1", "Available_obj": "block_100x30x30", "Orientation": [1, 2, 3],
-             "Connections": [{"to_part": "Z_9", "contact_type": "Inserted", "type": "FIXED",
-                              "to_modification": "Q"}]},
+            {
+                "Name": "A_1",
+                "Available_obj": "no_such_object",
+                "Orientation": "TOP_BOTTOM",
+                "Modifications": [
+                    {
+                        "Name": "H",
+                        "Align_x": "CENTER",
+                        "Align_y": "CENTER",
+                        "Align_z": "HIGH_LOW_FULL",
+                    }
+                ],
+                "Connections": [
+                    {
+                        "to_part": "A_1",
+                        "contact_type": "Surface",
+                        "type": "FIXED",
+                        "to_face": "TOP",
+                        "align_x": "CENTER",
+                        "align_y": "CENTER",
+                    }
+                ],
+            },
+            {
+                "Name": "A_1",
+                "Available_obj": "block_100x30x30",
+                "Orientation": [1, 2, 3],
+                "Connections": [
+                    {
+                        "to_part": "Z_9",
+                        "contact_type": "Inserted",
+                        "type": "FIXED",
+                        "to_modification": "Q",
+                    }
+                ],
+            },
         ]
     )
     report = validator.check(ValidationContext(plan=broken, scene=p2c.default_scene()))

@@ -13,7 +13,9 @@ from prompt2craft.llm import LLMRequest, get_backend
 
 
 def request(category: str | None = "truck", attempt: int = 0) -> LLMRequest:
-    return LLMRequest(messages=({"role": "user", "content": "x"},), category=category, attempt=attempt)
+    return LLMRequest(
+        messages=({"role": "user", "content": "x"},), category=category, attempt=attempt
+    )
 
 
 def test_offline_planner_answers_with_a_valid_template_in_a_fence() -> None:
@@ -58,7 +60,7 @@ def test_replay_from_file_and_folder(tmp_path: Path) -> None:
 
 
 def test_unknown_backend_lists_the_registered_ones() -> None:
-    with pytest.raises(UnknownComponentError, match="offline.v1, replay.v1"):
+    with pytest.raises(UnknownComponentError, match=r"offline\.v1, replay\.v1"):
         get_backend("gpt")
 
 

@@ -25,8 +25,13 @@ HAMMER = [
         "Available_obj": "block_100x30x30",
         "Orientation": [100, 30, 30],
         "Modifications": [
-            {"Name": "Hole_1", "Type": "HOLE", "Align_x": "CENTER", "Align_y": "CENTER",
-             "Align_z": "LOW_HIGH_HALF"}
+            {
+                "Name": "Hole_1",
+                "Type": "HOLE",
+                "Align_x": "CENTER",
+                "Align_y": "CENTER",
+                "Align_z": "LOW_HIGH_HALF",
+            }
         ],
         "Connections": [],
         "exec_function": True,
@@ -36,8 +41,12 @@ HAMMER = [
         "Available_obj": "rod_d20_l200",
         "Orientation": "TOP_BOTTOM",
         "Connections": [
-            {"to_part": "Head_1", "contact_type": "Inserted", "type": "FIXED",
-             "to_modification": "Hole_1"}
+            {
+                "to_part": "Head_1",
+                "contact_type": "Inserted",
+                "type": "FIXED",
+                "to_modification": "Hole_1",
+            }
         ],
     },
 ]
@@ -54,10 +63,18 @@ def test_paper_fields_parse_and_serialise_with_paper_spelling() -> None:
     assert handle.modifications == () and handle.exec_function is False
     dumped = json.loads(plan.to_json())
     assert list(dumped[0]) == [
-        "Name", "Available_obj", "Orientation", "Modifications", "Connections", "exec_function"
+        "Name",
+        "Available_obj",
+        "Orientation",
+        "Modifications",
+        "Connections",
+        "exec_function",
     ]
     assert dumped[1]["Connections"][0] == {
-        "to_part": "Head_1", "contact_type": "Inserted", "type": "FIXED", "to_modification": "Hole_1"
+        "to_part": "Head_1",
+        "contact_type": "Inserted",
+        "type": "FIXED",
+        "to_modification": "Hole_1",
     }
     assert CraftPlan.model_validate(dumped) == plan
     assert CraftPlan.model_validate_json(plan.to_json(indent=None)) == plan
@@ -69,16 +86,36 @@ def test_keys_and_enum_values_are_normalised_as_the_paper_preprocesses() -> None
             "name": "Wheel_1",
             "AVAILABLE-OBJ": "disc_d50_l20",
             "orientation": "right-left",
-            "MODIFICATIONS": [{"NAME": "Hole_1", "type": "hole", "align-x": "centre",
-                               "ALIGN_Y": "left-right-full", "Align_Z": "center"}],
-            "connections": [{"TO-PART": "Axle_1", "Contact_Type": "surface", "TYPE": "non-fixed",
-                             "To_Face": "right", "align_x": "Center", "align_z": "center"}],
+            "MODIFICATIONS": [
+                {
+                    "NAME": "Hole_1",
+                    "type": "hole",
+                    "align-x": "centre",
+                    "ALIGN_Y": "left-right-full",
+                    "Align_Z": "center",
+                }
+            ],
+            "connections": [
+                {
+                    "TO-PART": "Axle_1",
+                    "Contact_Type": "surface",
+                    "TYPE": "non-fixed",
+                    "To_Face": "right",
+                    "align_x": "Center",
+                    "align_z": "center",
+                }
+            ],
             "EXEC_FUNCTION": "true",
         }
     )
     assert part.orientation is CylinderAxis.LEFT_RIGHT
     hole = part.modifications[0]
-    assert (hole.axis, hole.full, hole.position(0), hole.position(2)) == (1, True, "CENTER", "CENTER")
+    assert (hole.axis, hole.full, hole.position(0), hole.position(2)) == (
+        1,
+        True,
+        "CENTER",
+        "CENTER",
+    )
     assert hole.align_y.value == "RIGHT_LEFT_FULL"
     connection = part.connections[0]
     assert connection.type is JointType.NON_FIXED and not connection.fixed
@@ -104,7 +141,9 @@ def test_half_hole_direction_and_entry_face() -> None:
 )
 def test_a_hole_runs_along_exactly_one_axis(aligns: tuple[str, str, str]) -> None:
     with pytest.raises(ValidationError) as info:
-        Modification.model_validate(dict(zip(["Name", "Align_x", "Align_y", "Align_z"], ["H", *aligns])))
+        Modification.model_validate(
+            dict(zip(["Name", "Align_x", "Align_y", "Align_z"], ["H", *aligns], strict=True))
+        )
     assert codes(info.value) == ["format.bad_modification"]
     assert "exactly one" in str(info.value)
 
@@ -121,16 +160,27 @@ def test_direction_tokens_are_bound_to_their_axis() -> None:
 def test_surface_needs_to_face_and_the_two_tangential_alignments() -> None:
     with pytest.raises(ValidationError) as info:
         Connection.model_validate(
-            {"to_part": "Q", "contact_type": "Surface", "type": "FIXED", "to_face": "TOP",
-             "align_z": "TOP"}
+            {
+                "to_part": "Q",
+                "contact_type": "Surface",
+                "type": "FIXED",
+                "to_face": "TOP",
+                "align_z": "TOP",
+            }
         )
     assert codes(info.value) == ["format.missing_field"]
     assert "align_x and align_y" in str(info.value)
     with pytest.raises(ValidationError, match="needs to_face"):
         Connection.model_validate({"to_part": "Q", "contact_type": "Surface", "type": "FIXED"})
     ok = Connection.model_validate(
-        {"to_part": "Q", "contact_type": "Surface", "type": "FIXED", "to_face": "LEFT",
-         "align_x": "BACK", "align_z": "TOP"}
+        {
+            "to_part": "Q",
+            "contact_type": "Surface",
+            "type": "FIXED",
+            "to_face": "LEFT",
+            "align_x": "BACK",
+            "align_z": "TOP",
+        }
     )
     assert ok.alignments[1] is None  # the normal axis may be omitted
 
@@ -138,7 +188,12 @@ def test_surface_needs_to_face_and_the_two_tangential_alignments() -> None:
 def test_inserted_needs_to_modification() -> None:
     with pytest.raises(ValidationError) as info:
         Connection.model_validate(
-            {"to_part": "Body_1", "contact_type": "Inserted", "type": "NON_FIXED", "to_modification": "none"}
+            {
+                "to_part": "Body_1",
+                "contact_type": "Inserted",
+                "type": "NON_FIXED",
+                "to_modification": "none",
+            }
         )
     assert codes(info.value) == ["format.missing_field"]
     assert "HOLE on 'Body_1'" in str(info.value)
@@ -175,8 +230,14 @@ def test_unknown_fields_are_rejected_not_ignored() -> None:
 def test_bad_enum_message_lists_allowed_values() -> None:
     with pytest.raises(ValidationError) as info:
         Connection.model_validate(
-            {"to_part": "Q", "contact_type": "Glued", "type": "FIXED", "to_face": "TOP",
-             "align_x": "CENTER", "align_y": "CENTER"}
+            {
+                "to_part": "Q",
+                "contact_type": "Glued",
+                "type": "FIXED",
+                "to_face": "TOP",
+                "align_x": "CENTER",
+                "align_y": "CENTER",
+            }
         )
     assert codes(info.value) == ["format.bad_enum"]
     assert "'Glued' is not allowed; use one of Surface, Inserted" in str(info.value)
@@ -186,9 +247,12 @@ def test_names_are_checked() -> None:
     with pytest.raises(ValidationError) as info:
         Part.model_validate({"Name": "  ", "Available_obj": "x", "Orientation": "TOP_BOTTOM"})
     assert codes(info.value) == ["format.bad_name"]
-    assert Part.model_validate(
-        {"Name": " Leg_1 ", "Available_obj": "x", "Orientation": "TOP_BOTTOM"}
-    ).name == "Leg_1"
+    assert (
+        Part.model_validate(
+            {"Name": " Leg_1 ", "Available_obj": "x", "Orientation": "TOP_BOTTOM"}
+        ).name
+        == "Leg_1"
+    )
 
 
 def test_plan_helpers() -> None:
@@ -216,12 +280,25 @@ def test_json_schema_describes_the_format() -> None:
     assert schema["type"] == "array"
     part = schema["$defs"]["Part"]
     assert set(part["properties"]) == {
-        "Name", "Available_obj", "Orientation", "Modifications", "Connections", "exec_function"
+        "Name",
+        "Available_obj",
+        "Orientation",
+        "Modifications",
+        "Connections",
+        "exec_function",
     }
     assert set(part["required"]) == {"Name", "Available_obj", "Orientation"}
     connection = schema["$defs"]["Connection"]["properties"]
-    assert {"to_part", "contact_type", "type", "to_face", "align_x", "align_y", "align_z",
-            "to_modification"} == set(connection)
+    assert {
+        "to_part",
+        "contact_type",
+        "type",
+        "to_face",
+        "align_x",
+        "align_y",
+        "align_z",
+        "to_modification",
+    } == set(connection)
     assert schema["$defs"]["ContactType"]["enum"] == ["Surface", "Inserted"]
     json.dumps(schema)  # serialisable
     assert p2c.plan_json_schema() == schema

@@ -123,7 +123,9 @@ def test_check_refuses_malformed_component_at_registration() -> None:
             raise TypeError("not callable")
 
     checked = Registry("tools", check=must_be_callable)
-    with pytest.raises(RegistryError, match="cannot register 'x.v1' as one of the tools: not callable"):
+    with pytest.raises(
+        RegistryError, match=r"cannot register 'x\.v1' as one of the tools: not callable"
+    ):
         checked.register("x.v1", 42)
     assert "x.v1" not in checked
 
@@ -149,7 +151,9 @@ def test_split_version() -> None:
 
 
 class _FakeEntryPoint:
-    def __init__(self, name: str, value: str, target: object = None, error: Exception | None = None):
+    def __init__(
+        self, name: str, value: str, target: object = None, error: Exception | None = None
+    ):
         self.name, self.value, self._target, self._error = name, value, target, error
 
     def load(self) -> object:
@@ -183,7 +187,9 @@ def test_entry_points_are_read_lazily_on_first_miss(monkeypatch: pytest.MonkeyPa
 
 def test_broken_entry_point_warns_and_is_explained(monkeypatch: pytest.MonkeyPatch) -> None:
     def fake_entry_points(group: str) -> list[_FakeEntryPoint]:
-        return [_FakeEntryPoint("broken.v1", "bad_pkg:thing", error=ImportError("no module bad_pkg"))]
+        return [
+            _FakeEntryPoint("broken.v1", "bad_pkg:thing", error=ImportError("no module bad_pkg"))
+        ]
 
     monkeypatch.setattr(metadata, "entry_points", fake_entry_points)
     lazy = Registry("widgets")
@@ -294,4 +300,3 @@ def test_notebook_style_validator_registration() -> None:
         assert validator.check(context).ok
     finally:
         p2c.validators.unregister("lab.at_most_twelve.v1")
-

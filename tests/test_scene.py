@@ -71,7 +71,8 @@ def test_records_round_trip_through_a_json_scene_file(tmp_path: Path) -> None:
 def test_user_toml_scene(tmp_path: Path) -> None:
     path = tmp_path / "mine.toml"
     path.write_text(
-        'name = "mine"\n\n[[objects]]\nname = "lego_brick"\nshape = "cuboid"\nsize_mm = [32, 16, 10]\n'
+        'name = "mine"\n\n[[objects]]\nname = "lego_brick"\nshape = "cuboid"\n'
+        "size_mm = [32, 16, 10]\n"
         '\n[[objects]]\nname = "dowel"\nshape = "cylinder"\ndiameter_mm = 8\nlength_mm = 150\n'
     )
     scene = load_scene(path)
@@ -80,7 +81,9 @@ def test_user_toml_scene(tmp_path: Path) -> None:
 
 def test_syntax_error_names_file_and_line(tmp_path: Path) -> None:
     path = tmp_path / "broken.toml"
-    path.write_text('name = "x"\nobjects = [\n  { name = "a", shape = "cuboid", size_mm = [1, 2, 3] \n]\n')
+    path.write_text(
+        'name = "x"\nobjects = [\n  { name = "a", shape = "cuboid", size_mm = [1, 2, 3] \n]\n'
+    )
     with pytest.raises(SceneError) as info:
         load_scene(path)
     assert str(path) in str(info.value) and "not valid TOML" in str(info.value)
@@ -93,7 +96,7 @@ def test_invalid_object_names_file_line_object_and_rule(tmp_path: Path) -> None:
         'name = "bad"\nobjects = [\n'
         '  { name = "ok", shape = "cuboid", size_mm = [10, 20, 30] },\n'
         '  { name = "flat", shape = "cylinder", diameter_mm = -5, length_mm = 10 },\n'
-        ']\n'
+        "]\n"
     )
     with pytest.raises(SceneError) as info:
         load_scene(path)

@@ -45,8 +45,7 @@ class TemplatePlanner:
         except UnknownComponentError as error:
             raise LLMError(f"the offline planner cannot plan this category: {error}") from None
         text = (
-            f"Here is a craft plan for the {request.category}:\n\n"
-            f"```json\n{plan_json}\n```\n"
+            f"Here is a craft plan for the {request.category}:\n\n```json\n{plan_json}\n```\n"
             if self.fenced
             else plan_json
         )

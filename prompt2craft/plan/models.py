@@ -83,7 +83,7 @@ _FACE_OPPOSITE = {
 
 
 class AlignX(str, Enum):
-    """Where a surface-connected part sits along X: flush with the front or back edge, or centred."""
+    """Where a surface-contact part sits along X: flush with the front or back edge, or centred."""
 
     FRONT = "FRONT"
     CENTER = "CENTER"
@@ -91,7 +91,7 @@ class AlignX(str, Enum):
 
 
 class AlignY(str, Enum):
-    """Where a surface-connected part sits along Y: flush with the right or left edge, or centred."""
+    """Where a surface-contact part sits along Y: flush with the right or left edge, or centred."""
 
     RIGHT = "RIGHT"
     CENTER = "CENTER"
@@ -99,7 +99,7 @@ class AlignY(str, Enum):
 
 
 class AlignZ(str, Enum):
-    """Where a surface-connected part sits along Z: flush with the top or bottom edge, or centred."""
+    """Where a surface-contact part sits along Z: flush with the top or bottom edge, or centred."""
 
     TOP = "TOP"
     CENTER = "CENTER"
@@ -173,7 +173,11 @@ class HoleAlignZ(str, Enum):
 
 
 ENUM_ALIASES: dict[type[Enum], dict[str, str]] = {
-    CylinderAxis: {"RIGHT_LEFT": "LEFT_RIGHT", "BACK_FRONT": "FRONT_BACK", "BOTTOM_TOP": "TOP_BOTTOM"},
+    CylinderAxis: {
+        "RIGHT_LEFT": "LEFT_RIGHT",
+        "BACK_FRONT": "FRONT_BACK",
+        "BOTTOM_TOP": "TOP_BOTTOM",
+    },
     HoleAlignX: {"BACK_FRONT_FULL": "FRONT_BACK_FULL"},
     HoleAlignY: {"LEFT_RIGHT_FULL": "RIGHT_LEFT_FULL"},
     HoleAlignZ: {"LOW_HIGH_FULL": "HIGH_LOW_FULL"},
@@ -208,7 +212,8 @@ def parse_enum(enum: type[E], value: Any) -> E:
         for member in enum:
             if normalize_token(member.value) == token:
                 return member
-    shown = value if isinstance(value, str | int | float | bool) or value is None else type(value).__name__
+    plain = isinstance(value, str | int | float | bool) or value is None
+    shown = value if plain else type(value).__name__
     raise PydanticCustomError(
         "format.bad_enum",
         "'{value}' is not allowed; use one of {allowed}",
@@ -340,7 +345,8 @@ class _PlanModel(BaseModel):
     def _normalize_keys(cls, data: Any) -> Any:
         if not isinstance(data, Mapping):
             return data
-        by_token = {normalize_token(field.alias or name): name for name, field in cls.model_fields.items()}
+        fields = cls.model_fields.items()
+        by_token = {normalize_token(field.alias or name): name for name, field in fields}
         normalized: dict[str, Any] = {}
         for key, value in data.items():
             target = by_token.get(normalize_token(key), key) if isinstance(key, str) else key
@@ -365,14 +371,20 @@ class Modification(_PlanModel):
 
     @model_validator(mode="after")
     def _one_direction(self) -> Modification:
-        directions = [axis for axis, token in zip("xyz", self._tokens) if "_" in token.value]
+        directions = [
+            axis for axis, token in zip("xyz", self._tokens, strict=True) if "_" in token.value
+        ]
         if len(directions) != 1:
             raise PydanticCustomError(
                 "format.bad_modification",
-                "a hole runs along exactly one axis: exactly one of Align_x/Align_y/Align_z must be "
-                "a direction token (e.g. Align_z = HIGH_LOW_FULL) and the other two positions "
+                "a hole runs along exactly one axis: exactly one of Align_x/Align_y/Align_z must "
+                "be a direction token (e.g. Align_z = HIGH_LOW_FULL) and the other two positions "
                 "(FRONT/CENTER/BACK, RIGHT/CENTER/LEFT, HIGH/CENTER/LOW); got {got}",
-                {"got": ", ".join(f"Align_{a}={t.value}" for a, t in zip("xyz", self._tokens))},
+                {
+                    "got": ", ".join(
+                        f"Align_{a}={t.value}" for a, t in zip("xyz", self._tokens, strict=True)
+                    )
+                },
             )
         return self
 
