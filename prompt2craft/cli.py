@@ -1,4 +1,4 @@
-"""The ``prompt2craft`` command line: validate plans and LLM answers; inspect categories, scenes."""
+"""The ``prompt2craft`` command line: plan and validate crafts; inspect categories and scenes."""
 
 from __future__ import annotations
 
@@ -238,6 +238,36 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_OK if state.ok else EXIT_INVALID
 
 
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``prompt2craft plan``: prompt a backend for a category, then validate its answer."""
+    category = _get_category(args.category)  # unknown names fail first, with "did you mean"
+    from prompt2craft.llm import get_backend
+    from prompt2craft.prompt import build_prompt
+
+    scene = _load_scene(args.scene)
+    prompt = build_prompt(category, Path(args.image) if args.image else None, scene=scene)
+    backend = get_backend(args.backend)
+    answer = backend.complete(prompt.to_request(seed=args.seed))
+    state = run_validation(f"{args.backend} answer", answer.text.encode("utf-8"), scene)
+    if args.out is not None and state.plan is not None and state.ok:
+        _write_output(state.plan.to_json(), args.out)
+    if args.json:
+        report = validation_json(state)
+        report.update(
+            category=category.name,
+            backend=args.backend,
+            finish_reason=answer.finish_reason,
+            answer=answer.text,
+        )
+        _print_json(report)
+    else:
+        print(f"{category.name} (function {category.function!r}) planned by {args.backend!r}")
+        print(_validation_text(state))
+        if state.ok and args.out is None and state.plan is not None:
+            print(state.plan)
+    return EXIT_OK if state.ok else EXIT_INVALID
+
+
 # ----------------------------------------------------------------------------------------- others
 
 
@@ -328,8 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG,
         description=(
-            "Turn an image of an object into a craft of cuboids and cylinders: validate LLM "
-            "plans, inspect categories, scenes, prompts and the plan schema."
+            "Turn an image of an object into a craft of cuboids and cylinders: plan crafts with "
+            "an LLM backend, validate plans and LLM answers, inspect categories, scenes, prompts "
+            "and the plan schema."
         ),
         epilog=(
             f"Exit codes: {EXIT_OK} ok, {EXIT_INVALID} plan invalid (validate), {EXIT_USAGE} usage "
@@ -338,6 +369,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+
+    plan = commands.add_parser(
+        "plan",
+        help="plan a craft for a category with an LLM backend (default: offline) and validate it",
+        description=(
+            "Build the prompt for a category (and image), ask an LLM backend for a plan and run "
+            "every validation stage on its answer. The default backend is the offline template "
+            "planner: no API key needed."
+        ),
+    )
+    plan.add_argument("category", metavar="CATEGORY", help="category name, e.g. hammer")
+    plan.add_argument("--image", metavar="FILE", help="input image (PNG, JPEG or WebP)")
+    plan.add_argument(
+        "--backend", default="offline", help="registered LLM backend name (default: offline)"
+    )
+    plan.add_argument("--seed", type=int, default=None, help="sampling seed for the backend")
+    plan.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    plan.add_argument("--out", metavar="FILE", help="write the valid plan (paper JSON) to FILE")
+    plan.add_argument("--json", action="store_true", help="print one JSON object")
+    plan.set_defaults(handler=cmd_plan)
 
     validate = commands.add_parser(
         "validate",

@@ -441,3 +441,43 @@ def test_readme_main_job_runs(
     assert argv[0] == "prompt2craft"
     code, out, err = run(capsys, *argv[1:])
     assert code == 0, out + err
+
+
+# ----------------------------------------------------------------------------------------- plan
+
+
+def test_plan_with_the_offline_planner(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    out = tmp_path / "truck.json"
+    code, text, _ = run(capsys, "plan", "truck", "--out", str(out))
+    assert code == 0
+    assert "ok: 9 parts" in text and "planned by 'offline'" in text
+    assert json.loads(out.read_text())[0]["Name"] == "Chassis_1"
+    code, text, _ = run(capsys, "validate", str(out))
+    assert code == 0
+
+
+def test_plan_json_includes_the_answer(capsys: pytest.CaptureFixture[str]) -> None:
+    code, text, _ = run(capsys, "plan", "hammer", "--json")
+    report = json.loads(text)
+    assert code == 0 and report["ok"] is True and report["category"] == "hammer"
+    assert report["backend"] == "offline" and "```json" in report["answer"]
+    assert report["stages"] == ["format"] and report["failures"] == []
+
+
+def test_plan_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run(capsys, "plan", "trcuk")
+    assert code == 2 and "Did you mean 'truck'" in err
+    code, _, err = run(capsys, "plan", "truck", "--backend", "gpt")
+    assert code == 2 and "llm_backends has no 'gpt'" in err
+
+
+def test_plan_fails_validation_with_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
+    from prompt2craft.llm.offline import ReplayBackend
+    from prompt2craft.registry import llm_backends
+
+    llm_backends.register("test_prose.v1", lambda: ReplayBackend(responses=["no plan here"]))
+    try:
+        code, text, _ = run(capsys, "plan", "truck", "--backend", "test_prose")
+    finally:
+        llm_backends.unregister("test_prose.v1")
+    assert code == 1 and "[format.no_json]" in text
