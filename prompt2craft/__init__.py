@@ -38,6 +38,8 @@ _EXPORTS: dict[str, str] = {
     "parse_plan": "prompt2craft.plan.parse",
     "PlanResult": "prompt2craft.plan.parse",
     "ParseLimits": "prompt2craft.plan.parse",
+    "DEFAULT_LIMITS": "prompt2craft.plan.parse",
+    "FORMAT_CODES": "prompt2craft.plan.parse",
     # scene and categories
     "Scene": "prompt2craft.scene",
     "CuboidObject": "prompt2craft.scene",
@@ -120,7 +122,13 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         Part,
         plan_json_schema,
     )
-    from prompt2craft.plan.parse import ParseLimits, PlanResult, parse_plan
+    from prompt2craft.plan.parse import (
+        DEFAULT_LIMITS,
+        FORMAT_CODES,
+        ParseLimits,
+        PlanResult,
+        parse_plan,
+    )
     from prompt2craft.prompt import Prompt, PromptTemplates, build_prompt
     from prompt2craft.registry import (
         Registry,

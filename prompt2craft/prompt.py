@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
 import json
 import string
 from collections.abc import Sequence
@@ -20,6 +19,7 @@ from prompt2craft.image import DEFAULT_MAX_SIDE_PX, EncodedImage, ImageInput, en
 from prompt2craft.llm.base import LLMRequest
 from prompt2craft.reports import Failure, StageReport
 from prompt2craft.scene import Scene, default_scene
+from prompt2craft.suggest import close_matches
 
 PLACEHOLDERS: dict[str, frozenset[str]] = {
     "system": frozenset({"category", "function"}),
@@ -166,7 +166,7 @@ def _check_template(name: str, text: str, allowed: frozenset[str]) -> None:
             )
         placeholder = match.group("named") or match.group("braced")
         if placeholder is not None and placeholder not in allowed:
-            close = difflib.get_close_matches(placeholder, allowed, n=1)
+            close = close_matches(placeholder, allowed, key=str, n=1)
             hint = f"; did you mean ${close[0]}?" if close else ""
             raise ConfigurationError(
                 f"prompt template {name!r} uses ${placeholder}, which is not one of its "

@@ -8,7 +8,6 @@ on the first lookup miss or listing.
 
 from __future__ import annotations
 
-import difflib
 import html
 import importlib
 import re
@@ -25,6 +24,7 @@ from prompt2craft.errors import (
     RegistryError,
     UnknownComponentError,
 )
+from prompt2craft.suggest import close_matches, did_you_mean
 
 T = TypeVar("T")
 
@@ -213,17 +213,13 @@ class Registry(Generic[T]):
     def _unknown(self, name: str) -> UnknownComponentError:
         names = sorted(self._entries)
         candidates = names + sorted({e.base for e in self._entries.values()})
-        close = list(
-            dict.fromkeys(difflib.get_close_matches(str(name), candidates, n=3, cutoff=0.5))
-        )
-        hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+        hint = did_you_mean(close_matches(str(name), candidates, key=str, cutoff=0.5))
         plugin = self._plugin_errors.get(name)
         plugin_hint = f" (its entry point failed to load: {plugin})" if plugin else ""
         listing = ", ".join(names) if names else "(none registered)"
         return UnknownComponentError(
             f"{self.kind} has no {name!r}{plugin_hint}.{hint} Registered {self.kind}: {listing}. "
-            f"Register one with "
-            f"prompt2craft.{self.kind}.register(name, obj)."
+            f"Register one with prompt2craft.{self.kind}.register(name, obj)."
         )
 
     def names(self) -> list[str]:

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import difflib
 from collections import Counter, defaultdict
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import ClassVar
 
 from prompt2craft.plan.models import (
@@ -18,6 +17,7 @@ from prompt2craft.plan.models import (
 from prompt2craft.registry import validators
 from prompt2craft.reports import Failure, StageReport
 from prompt2craft.scene import CuboidObject, CylinderObject, object_key
+from prompt2craft.suggest import close_matches, did_you_mean, quoted
 from prompt2craft.validation import ValidationContext, Validator, ValidatorStage
 
 HOLE_EXAMPLE = (
@@ -25,28 +25,6 @@ HOLE_EXAMPLE = (
     '"Align_z": "HIGH_LOW_FULL"}'
 )
 """A hole written in the plan format, quoted in messages that ask the LLM to add one."""
-
-
-def close_matches(
-    value: str, choices: Iterable[str], *, key: Callable[[str], str] = str.lower, n: int = 3
-) -> list[str]:
-    """The ``choices`` closest to ``value`` (difflib, compared after ``key``), best first."""
-    by_key: dict[str, str] = {}
-    for choice in choices:
-        by_key.setdefault(key(choice), choice)
-    return [by_key[k] for k in difflib.get_close_matches(key(value), list(by_key), n=n, cutoff=0.6)]
-
-
-def did_you_mean(matches: list[str]) -> str:
-    """``" Did you mean 'A' or 'B'?"``, or ``""`` when there is no match."""
-    return f" Did you mean {' or '.join(repr(m) for m in matches)}?" if matches else ""
-
-
-def quoted(names: Iterable[str], limit: int = 20) -> str:
-    """``'A', 'B', 'C'`` (at most ``limit`` names, then how many more)."""
-    names = list(names)
-    shown = ", ".join(repr(name) for name in names[:limit])
-    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 def _mm(values: Iterable[float]) -> str:

@@ -15,7 +15,6 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError, computed_field, model_validator
 
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.plan.checks import close_matches, did_you_mean
 from prompt2craft.plan.models import (
     AlignX,
     AlignY,
@@ -36,6 +35,7 @@ from prompt2craft.plan.models import (
 )
 from prompt2craft.reports import Failure, StageReport
 from prompt2craft.scene import Scene, default_scene
+from prompt2craft.suggest import close_matches, did_you_mean
 from prompt2craft.validation import ValidationContext, run_validators
 
 FORMAT_CODES: dict[str, str] = {
