@@ -1,0 +1,55 @@
+"""The scripts in examples/ run and do what their docstrings say (so they cannot rot)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+import prompt2craft as p2c
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def load(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("category", ["truck", "hammer"])
+def test_quickstart_plans_offline_and_validates(
+    category: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    result = load("quickstart").main(category)
+    assert result.ok and result.plan == p2c.get_category(category).template
+    assert "format: ok" in capsys.readouterr().out
+
+
+def test_quickstart_with_an_image(tmp_path: Path) -> None:
+    from PIL import Image
+
+    image = tmp_path / "truck.png"
+    Image.new("RGB", (64, 48), (200, 30, 30)).save(image)
+    assert load("quickstart").main("truck", str(image)).ok
+
+
+def test_custom_validator_rejects_long_parts_and_is_removed_after(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    result = load("custom_validator").main()
+    assert not result.ok
+    assert set(result.codes) == {"format.part_too_long"}
+    assert "block_250x100x100 (250 mm)" in result.report.failures[0].message
+    assert "lab.print_bed.v1" not in p2c.validators
+
+
+def test_exported_plan_schema_is_current() -> None:
+    """docs/plan-schema.json is what `prompt2craft schema` prints; regenerate it if this fails."""
+    shipped = json.loads((EXAMPLES.parent / "docs" / "plan-schema.json").read_text())
+    assert shipped == p2c.plan_json_schema(), "run: prompt2craft schema --out docs/plan-schema.json"
