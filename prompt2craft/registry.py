@@ -357,8 +357,10 @@ llm_backends: Registry[Any] = Registry(
 )
 """LLM backends: factories taking keyword options and returning an object with ``complete``."""
 
-geometry_kernels: Registry[Any] = Registry("geometry_kernels")
-"""Geometry kernels (solids, booleans, exterior meshes); ``manifold`` arrives with placement."""
+geometry_kernels: Registry[Any] = Registry(
+    "geometry_kernels", builtin_modules=("prompt2craft.geometry.manifold_kernel",)
+)
+"""Geometry kernels: factories of objects with ``part_mesh``, ``exterior_mesh``, …"""
 
 validators: Registry[Any] = Registry(
     "validators", builtin_modules=("prompt2craft.plan.checks",), check=_check_validator

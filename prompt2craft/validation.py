@@ -7,6 +7,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
+from prompt2craft.assembly import Assembly
 from prompt2craft.plan.models import CraftPlan
 from prompt2craft.reports import Failure, StageReport
 from prompt2craft.scene import Scene
@@ -24,14 +25,21 @@ class ValidationContext:
         unparsed_parts: Names of parts that failed the schema; references to them are not
             dangling, so reference checks skip them instead of reporting twice.
         assembly: The posed assembly (position stage; set by placement).
-        options: Per-run settings (tolerances, …) keyed by validator name.
+        kernel: The geometry kernel for solids with holes: a registered name or an object.
+        options: Per-run settings keyed by the validator's base name, e.g.
+            ``{"collision": {"tolerance_mm": 0.1}}``; each validator documents its keys.
     """
 
     plan: CraftPlan
     scene: Scene
     unparsed_parts: frozenset[str] = frozenset()
-    assembly: Any = None
-    options: dict[str, Any] = field(default_factory=dict)
+    assembly: Assembly | None = None
+    kernel: Any = "manifold"
+    options: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def options_for(self, name: str) -> dict[str, Any]:
+        """The per-run options of one validator (by base name, e.g. ``collision``)."""
+        return dict(self.options.get(name, {}))
 
 
 class Validator:
