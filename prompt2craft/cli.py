@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 from prompt2craft.errors import ConfigurationError, Prompt2CraftError, SceneError
 
 if TYPE_CHECKING:  # the CLI imports the library lazily, inside each subcommand
+    from prompt2craft.assembly import Assembly
     from prompt2craft.category import Category
     from prompt2craft.plan.models import CraftPlan
     from prompt2craft.reports import StageReport
@@ -106,6 +107,7 @@ class Validation:
         data: The file's bytes (a plan JSON or a raw LLM answer).
         scene: The available objects.
         plan: The parsed plan, set by the format step (None if it failed).
+        assembly: The posed assembly, set by the position step (None if placement failed).
         reports: One report per step run, in order.
         options: Command-line options later steps read (e.g. ``function``).
     """
@@ -114,6 +116,7 @@ class Validation:
     data: bytes
     scene: Scene
     plan: CraftPlan | None = None
+    assembly: Assembly | None = None
     reports: list[StageReport] = field(default_factory=list)
     options: dict[str, Any] = field(default_factory=dict)
 
@@ -135,10 +138,22 @@ def _format_step(state: Validation) -> StageReport:
     return result.report
 
 
-VALIDATION_STEPS: list[tuple[str, ValidationStep]] = [("format", _format_step)]
+def _position_step(state: Validation) -> StageReport:
+    from prompt2craft.position.stage import check_position
+
+    assert state.plan is not None  # the format step passed
+    result = check_position(state.plan, state.scene)
+    state.assembly = result.assembly
+    return result.report
+
+
+VALIDATION_STEPS: list[tuple[str, ValidationStep]] = [
+    ("format", _format_step),
+    ("position", _position_step),
+]
 """The steps of ``validate`` in order; the run stops after the first step that fails.
 
-Later stages (placement/position, physics with ``--function``) are appended here and show up in
+Later stages (physics with ``--function``) are appended here and show up in
 the same JSON shape: their names in ``stages``, their failures in ``failures``.
 """
 
@@ -188,7 +203,8 @@ def validation_json(state: Validation) -> dict[str, Any]:
         for report in state.reports
         for warning in report.warnings
     ]
-    plan = json.loads(state.plan.to_json()) if state.ok and state.plan is not None else None
+    plan = json.loads(state.plan.to_json()) if state.plan is not None else None
+    assembly = json.loads(state.assembly.to_json()) if state.assembly is not None else None
     return {
         "ok": state.ok,
         "file": state.file,
@@ -198,6 +214,7 @@ def validation_json(state: Validation) -> dict[str, Any]:
         "failures": failures,
         "warnings": warnings,
         "plan": plan,
+        "assembly": assembly,
         "duration_s": {report.stage: round(report.duration_s, 6) for report in state.reports},
     }
 
@@ -263,8 +280,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     else:
         print(f"{category.name} (function {category.function!r}) planned by {args.backend!r}")
         print(_validation_text(state))
-        if state.ok and args.out is None and state.plan is not None:
-            print(state.plan)
+        if state.ok and args.out is None:
+            print(state.assembly or state.plan)
     return EXIT_OK if state.ok else EXIT_INVALID
 
 

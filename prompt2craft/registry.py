@@ -363,7 +363,12 @@ geometry_kernels: Registry[Any] = Registry(
 """Geometry kernels: factories of objects with ``part_mesh``, ``exterior_mesh``, …"""
 
 validators: Registry[Any] = Registry(
-    "validators", builtin_modules=("prompt2craft.plan.checks",), check=_check_validator
+    "validators",
+    builtin_modules=(
+        "prompt2craft.plan.checks",
+        "prompt2craft.position.connectivity",
+    ),
+    check=_check_validator,
 )
 """Validators: objects with ``stage`` (``format``/``position``) and ``check(context)``."""
 

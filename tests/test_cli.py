@@ -133,7 +133,7 @@ def test_validate_json_of_a_valid_plan(
     result = json.loads(out)
     assert result["ok"] is True
     assert result["failures"] == []
-    assert result["stages"] == ["format"]
+    assert result["stages"] == ["format", "position"]
     assert result["scene"] == "prompt2craft-default"
     assert result["file"] == str(hammer_plan)
     assert result["parts"] == 2
@@ -461,7 +461,7 @@ def test_plan_json_includes_the_answer(capsys: pytest.CaptureFixture[str]) -> No
     report = json.loads(text)
     assert code == 0 and report["ok"] is True and report["category"] == "hammer"
     assert report["backend"] == "offline" and "```json" in report["answer"]
-    assert report["stages"] == ["format"] and report["failures"] == []
+    assert report["stages"] == ["format", "position"] and report["failures"] == []
 
 
 def test_plan_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
@@ -481,3 +481,35 @@ def test_plan_fails_validation_with_exit_1(capsys: pytest.CaptureFixture[str]) -
     finally:
         llm_backends.unregister("test_prose.v1")
     assert code == 1 and "[format.no_json]" in text
+
+
+# ----------------------------------------------------------------------------------------- position
+
+
+def test_validate_runs_the_position_stage(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A well-formed plan whose shelf is wider than the gap fails placement, with exit 1."""
+    from prompt2craft.category import get_category
+
+    parts = json.loads(get_category("bookshelf").template_json())
+    parts[3]["Available_obj"], parts[3]["Orientation"] = "plank_200x40x10", [40, 200, 10]
+    path = tmp_path / "shelf.json"
+    path.write_text(json.dumps(parts))
+    code, out, _ = run(capsys, "validate", str(path), "--json")
+    result = json.loads(out)
+    assert code == 1 and result["ok"] is False
+    assert result["stages"] == ["format", "position"]
+    assert [f["code"] for f in result["failures"]] == ["position.inconsistent_cycle"]
+    assert result["failures"][0]["stage"] == "position"
+    assert result["assembly"] is None and result["plan"] is not None
+    code, out, _ = run(capsys, "validate", str(path))
+    assert code == 1 and "failed the position stage" in out
+
+
+def test_validate_json_includes_the_assembly(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path
+) -> None:
+    code, out, _ = run(capsys, "validate", hammer_plan, "--json")
+    assembly = json.loads(out)["assembly"]
+    assert code == 0 and [p["name"] for p in assembly["parts"]] == ["Head_1", "Handle_1"]

@@ -1,0 +1,1 @@
+"""Position-stage validators: collision, connectivity and declared contacts of a posed assembly."""
