@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 import prompt2craft as p2c
+from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
 from prompt2craft.category import FUNCTIONS
 from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
+from prompt2craft.placement import place
 from prompt2craft.registry import ALL_REGISTRIES, PLAIN_NAME, VERSIONED_NAME, Registry
 from prompt2craft.validation import ValidationContext
 
@@ -51,16 +54,82 @@ def test_llm_backend_answers_a_request(name: str) -> None:
     assert response.finish_reason in ("stop", "length", "content_filter", "error", "other")
 
 
+FAILURE_DOCS = (Path(__file__).resolve().parent.parent / "docs" / "failure-codes.md").read_text()
+
+
+def _template_context(category: str) -> ValidationContext:
+    template = p2c.get_category(category).template
+    assembly = place(template).assembly
+    return ValidationContext(plan=template, scene=p2c.default_scene(), assembly=assembly)
+
+
+def _broken_format_context() -> ValidationContext:
+    """A plan broken in every way the format validators can see."""
+    plan = p2c.CraftPlan.model_validate(
+        [
+            {"Name": "A_1", "Available_obj": "no_such_object", "Orientation": "TOP_BOTTOM",
+             "Modifications": [{"Name": "H", "Align_x": "CENTER", "Align_y": "CENTER",
+                                "Align_z": "HIGH_LOW_FULL"}],
+             "Connections": [{"to_part": "A_1", "contact_type": "Surface", "type": "FIXED",
+                              "to_face": "TOP", "align_x": "CENTER", "align_y": "CENTER"}]},
+            {"Name": "A_1", "Available_obj": "block_100x30x30", "Orientation": [1, 2, 3],
+             "Connections": [{"to_part": "Z_9", "contact_type": "Inserted", "type": "FIXED",
+                              "to_modification": "Q"}]},
+        ]
+    )  # fmt: skip
+    return ValidationContext(plan=plan, scene=p2c.default_scene())
+
+
+def _box(
+    name: str, center: tuple[float, float, float], size: float = 20.0, **extra: Any
+) -> PosedPart:
+    return PosedPart(
+        name=name, object_name="block_30x30x30", shape="cuboid", center_mm=center,
+        extents_mm=(size, size, size), **extra,
+    )  # fmt: skip
+
+
+def _broken_position_context() -> ValidationContext:
+    """An assembly broken in every way the position validators can see: overlapping parts, a
+    declared contact with a gap, a part outside its hole, and a part connected to nothing."""
+    hole = HoleCut(
+        name="Hole_1", axis=2, full=True, entry_face=p2c.Face.TOP, center_mm=(100, 0, 10),
+        length_mm=20, diameter_mm=11, inserted_part="Pin_1",
+    )  # fmt: skip
+    pin = PosedPart(
+        name="Pin_1", object_name="rod_d10_l40", shape="cylinder", center_mm=(130, 0, 10),
+        extents_mm=(10, 10, 40), axis=2,
+    )  # fmt: skip
+    parts = (
+        _box("A_1", (0, 0, 10)),
+        _box("B_1", (10, 0, 10)),  # overlaps A_1 by 10 mm
+        _box("C_1", (0, 40, 10)),  # declared on A_1's left face, but 20 mm away
+        _box("Host_1", (100, 0, 10), holes=(hole,)),
+        pin,  # 30 mm beside its hole
+        _box("Alone_1", (0, -200, 10)),
+    )
+    surface = {"contact_type": p2c.ContactType.SURFACE, "fixed": True}
+    connections = (
+        AssemblyConnection(part="B_1", to_part="A_1", to_face=p2c.Face.BACK, **surface),
+        AssemblyConnection(part="C_1", to_part="A_1", to_face=p2c.Face.RIGHT, **surface),
+        AssemblyConnection(part="Host_1", to_part="B_1", to_face=p2c.Face.BACK, **surface),
+        AssemblyConnection(
+            part="Pin_1", to_part="Host_1", contact_type=p2c.ContactType.INSERTED, fixed=False,
+            to_modification="Hole_1",
+        ),
+    )  # fmt: skip
+    assembly = Assembly(parts=parts, connections=connections)
+    plan = p2c.get_category("hammer").template  # position validators read the assembly
+    return ValidationContext(plan=plan, scene=p2c.default_scene(), assembly=assembly)
+
+
 @pytest.mark.parametrize("name", entries(p2c.validators))
 def test_validator_passes_every_shipped_template(name: str) -> None:
     validator = p2c.validators.get(name)
     assert validator.stage in ("format", "position")
-    if validator.stage != "format":
-        pytest.skip("position validators need an assembly (placement)")
     for category in p2c.categories.names():
-        template = p2c.get_category(category).template
-        report = validator.check(ValidationContext(plan=template, scene=p2c.default_scene()))
-        assert report.stage == "format"
+        report = validator.check(_template_context(category))
+        assert report.stage == validator.stage
         assert report.ok, (category, report)
 
 
@@ -69,52 +138,17 @@ def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> No
     from prompt2craft.plan.parse import FORMAT_CODES
 
     validator = p2c.validators.get(name)
-    broken = p2c.CraftPlan.model_validate(
-        [
-            {
-                "Name": "A_1",
-                "Available_obj": "no_such_object",
-                "Orientation": "TOP_BOTTOM",
-                "Modifications": [
-                    {
-                        "Name": "H",
-                        "Align_x": "CENTER",
-                        "Align_y": "CENTER",
-                        "Align_z": "HIGH_LOW_FULL",
-                    }
-                ],
-                "Connections": [
-                    {
-                        "to_part": "A_1",
-                        "contact_type": "Surface",
-                        "type": "FIXED",
-                        "to_face": "TOP",
-                        "align_x": "CENTER",
-                        "align_y": "CENTER",
-                    }
-                ],
-            },
-            {
-                "Name": "A_1",
-                "Available_obj": "block_100x30x30",
-                "Orientation": [1, 2, 3],
-                "Connections": [
-                    {
-                        "to_part": "Z_9",
-                        "contact_type": "Inserted",
-                        "type": "FIXED",
-                        "to_modification": "Q",
-                    }
-                ],
-            },
-        ]
-    )
-    report = validator.check(ValidationContext(plan=broken, scene=p2c.default_scene()))
-    assert not report.ok, f"{name} found nothing wrong in a plan broken in every way"
+    if validator.stage == "format":
+        context = _broken_format_context()
+    else:
+        context = _broken_position_context()
+    report = validator.check(context)
+    assert not report.ok, f"{name} found nothing wrong in a craft broken in every way"
     for failure in report.failures:
         assert failure.code.startswith(f"{validator.stage}.")
         if validator.stage == "format":
             assert failure.code in FORMAT_CODES
+        assert f"`{failure.code}`" in FAILURE_DOCS, f"{failure.code} is not in failure-codes.md"
         assert failure.message
 
 
