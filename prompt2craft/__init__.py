@@ -40,6 +40,17 @@ _EXPORTS: dict[str, str] = {
     "ParseLimits": "prompt2craft.plan.parse",
     "DEFAULT_LIMITS": "prompt2craft.plan.parse",
     "FORMAT_CODES": "prompt2craft.plan.parse",
+    # placement and the position stage
+    "Assembly": "prompt2craft.assembly",
+    "PosedPart": "prompt2craft.assembly",
+    "HoleCut": "prompt2craft.assembly",
+    "place": "prompt2craft.placement",
+    "PlacementSettings": "prompt2craft.placement",
+    "PlacementResult": "prompt2craft.placement",
+    "check_position": "prompt2craft.position.stage",
+    "PositionResult": "prompt2craft.position.stage",
+    "get_kernel": "prompt2craft.geometry.kernel",
+    "GeometryKernel": "prompt2craft.geometry.kernel",
     # scene and categories
     "Scene": "prompt2craft.scene",
     "CuboidObject": "prompt2craft.scene",
@@ -90,6 +101,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from prompt2craft.assembly import Assembly, HoleCut, PosedPart
     from prompt2craft.category import (
         Category,
         Heuristics,
@@ -108,9 +120,11 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         SceneError,
         UnknownComponentError,
     )
+    from prompt2craft.geometry.kernel import GeometryKernel, get_kernel
     from prompt2craft.image import EncodedImage, encode_image
     from prompt2craft.llm import get_backend
     from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
+    from prompt2craft.placement import PlacementResult, PlacementSettings, place
     from prompt2craft.plan.models import (
         Connection,
         ContactType,
@@ -129,6 +143,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         PlanResult,
         parse_plan,
     )
+    from prompt2craft.position.stage import PositionResult, check_position
     from prompt2craft.prompt import Prompt, PromptTemplates, build_prompt
     from prompt2craft.registry import (
         Registry,
