@@ -50,6 +50,8 @@ _EXPORTS: dict[str, str] = {
     "check_position": "prompt2craft.position.stage",
     "PositionResult": "prompt2craft.position.stage",
     "get_kernel": "prompt2craft.geometry.kernel",
+    "export_assembly": "prompt2craft.geometry.export",
+    "load_exported": "prompt2craft.geometry.export",
     "GeometryKernel": "prompt2craft.geometry.kernel",
     # scene and categories
     "Scene": "prompt2craft.scene",
@@ -120,6 +122,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         SceneError,
         UnknownComponentError,
     )
+    from prompt2craft.geometry.export import export_assembly, load_exported
     from prompt2craft.geometry.kernel import GeometryKernel, get_kernel
     from prompt2craft.image import EncodedImage, encode_image
     from prompt2craft.llm import get_backend

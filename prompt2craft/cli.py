@@ -285,6 +285,22 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK if state.ok else EXIT_INVALID
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """``prompt2craft export``: validate a plan or answer, then write its assembly to a file."""
+    from prompt2craft.geometry.export import export_assembly
+
+    data = _read_input(args.file)
+    scene = _load_scene(args.scene)
+    state = run_validation(args.file, data, scene)
+    print(_validation_text(state), file=sys.stderr if state.assembly is not None else sys.stdout)
+    if state.assembly is None:
+        print(f"nothing exported: {args.file} could not be placed", file=sys.stderr)
+        return EXIT_INVALID
+    path = export_assembly(state.assembly, args.out, format=args.format, units=args.units)
+    print(f"wrote {path}" + ("" if state.ok else " (the craft has failures, see above)"))
+    return EXIT_OK if state.ok else EXIT_INVALID
+
+
 # ----------------------------------------------------------------------------------------- others
 
 
@@ -419,6 +435,22 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     validate.add_argument("--json", action="store_true", help="print one JSON object")
     validate.set_defaults(handler=cmd_validate)
+
+    export = commands.add_parser(
+        "export",
+        help="validate a plan or LLM answer and write its craft as GLB, glTF, STL, OBJ or JSON",
+        description=(
+            "Validate a plan or raw LLM answer, place it and write the assembly to a file "
+            "(format from the suffix or --format). A craft that places but fails a check is "
+            "still written, with exit code 1. See docs/exports.md."
+        ),
+    )
+    export.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    export.add_argument("--out", metavar="FILE", required=True, help="file to write, e.g. bus.glb")
+    export.add_argument("--format", choices=("glb", "gltf", "stl", "obj", "json"))
+    export.add_argument("--units", choices=("mm", "m"), help="override the format's own units")
+    export.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    export.set_defaults(handler=cmd_export)
 
     cats = commands.add_parser(
         "categories",

@@ -513,3 +513,38 @@ def test_validate_json_includes_the_assembly(
     code, out, _ = run(capsys, "validate", hammer_plan, "--json")
     assembly = json.loads(out)["assembly"]
     assert code == 0 and [p["name"] for p in assembly["parts"]] == ["Head_1", "Handle_1"]
+
+
+# ----------------------------------------------------------------------------------------- export
+
+
+def test_export_writes_a_glb_with_every_part(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    from prompt2craft.geometry.export import load_exported
+
+    plan = tmp_path / "bus.json"
+    assert run(capsys, "template", "bus", "--out", str(plan))[0] == 0
+    out = tmp_path / "bus.glb"
+    code, text, _ = run(capsys, "export", str(plan), "--out", str(out))
+    assert code == 0 and f"wrote {out}" in text
+    assert list(load_exported(out)) == [
+        "Body_1", "Axle_1", "Axle_2", "Wheel_1", "Wheel_2", "Wheel_3", "Wheel_4"
+    ]  # fmt: skip
+    code, _, _ = run(capsys, "export", str(plan), "--out", str(tmp_path / "bus.stl"))
+    assert code == 0 and (tmp_path / "bus.stl").stat().st_size > 0
+
+
+def test_export_of_an_unplaceable_plan_writes_nothing(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    out = tmp_path / "broken.glb"
+    code, _, err = run(capsys, "export", BROKEN_ANSWER, "--out", str(out))
+    assert code == 1 and "nothing exported" in err and not out.exists()
+
+
+def test_export_bad_format_is_a_usage_error(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path, tmp_path: Path
+) -> None:
+    code, _, err = run(capsys, "export", str(hammer_plan), "--out", str(tmp_path / "x.ply"))
+    assert code == 2 and "glb" in err
