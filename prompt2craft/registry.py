@@ -367,6 +367,8 @@ validators: Registry[Any] = Registry(
     builtin_modules=(
         "prompt2craft.plan.checks",
         "prompt2craft.position.connectivity",
+        "prompt2craft.position.collision",
+        "prompt2craft.position.contacts",
     ),
     check=_check_validator,
 )
