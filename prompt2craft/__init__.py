@@ -53,6 +53,12 @@ _EXPORTS: dict[str, str] = {
     "export_assembly": "prompt2craft.geometry.export",
     "load_exported": "prompt2craft.geometry.export",
     "GeometryKernel": "prompt2craft.geometry.kernel",
+    # evaluation
+    "shape_similarity": "prompt2craft.evaluation.metrics",
+    "craft_similarity": "prompt2craft.evaluation.metrics",
+    "SimilarityResult": "prompt2craft.evaluation.metrics",
+    "load_mesh": "prompt2craft.evaluation.metrics",
+    "MeshError": "prompt2craft.evaluation.metrics",
     # scene and categories
     "Scene": "prompt2craft.scene",
     "CuboidObject": "prompt2craft.scene",
@@ -121,6 +127,13 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         RegistryError,
         SceneError,
         UnknownComponentError,
+    )
+    from prompt2craft.evaluation.metrics import (
+        MeshError,
+        SimilarityResult,
+        craft_similarity,
+        load_mesh,
+        shape_similarity,
     )
     from prompt2craft.geometry.export import export_assembly, load_exported
     from prompt2craft.geometry.kernel import GeometryKernel, get_kernel
