@@ -53,6 +53,20 @@ _EXPORTS: dict[str, str] = {
     "export_assembly": "prompt2craft.geometry.export",
     "load_exported": "prompt2craft.geometry.export",
     "GeometryKernel": "prompt2craft.geometry.kernel",
+    # physics
+    "PhysicsSettings": "prompt2craft.physics.settings",
+    "build_model": "prompt2craft.physics.model",
+    "export_mjcf": "prompt2craft.physics.model",
+    "render_png": "prompt2craft.physics.render",
+    "RenderError": "prompt2craft.physics.render",
+    "CraftModelError": "prompt2craft.physics.model",
+    "FunctionTest": "prompt2craft.physics.simulation",
+    "FunctionResult": "prompt2craft.physics.simulation",
+    "Outcome": "prompt2craft.physics.simulation",
+    "Simulation": "prompt2craft.physics.simulation",
+    "FailureLimits": "prompt2craft.physics.simulation",
+    "function_test": "prompt2craft.physics.simulation",
+    "run_function_test": "prompt2craft.physics.simulation",
     # evaluation
     "shape_similarity": "prompt2craft.evaluation.metrics",
     "craft_similarity": "prompt2craft.evaluation.metrics",
@@ -140,6 +154,18 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from prompt2craft.image import EncodedImage, encode_image
     from prompt2craft.llm import get_backend
     from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
+    from prompt2craft.physics.model import CraftModelError, build_model, export_mjcf
+    from prompt2craft.physics.render import RenderError, render_png
+    from prompt2craft.physics.settings import PhysicsSettings
+    from prompt2craft.physics.simulation import (
+        FailureLimits,
+        FunctionResult,
+        FunctionTest,
+        Outcome,
+        Simulation,
+        function_test,
+        run_function_test,
+    )
     from prompt2craft.placement import PlacementResult, PlacementSettings, place
     from prompt2craft.plan.models import (
         Connection,

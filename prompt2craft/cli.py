@@ -126,8 +126,9 @@ class Validation:
         return all(report.ok for report in self.reports)
 
 
-ValidationStep = Callable[[Validation], "StageReport"]
-"""One stage of ``validate``: reads the state (and may set ``plan``, …), returns its report."""
+ValidationStep = Callable[[Validation], "StageReport | None"]
+"""One stage of ``validate``: reads the state (and may set ``plan``, …), returns its report, or
+None when the stage is not asked for (e.g. physics without ``--function``)."""
 
 
 def _format_step(state: Validation) -> StageReport:
@@ -147,14 +148,26 @@ def _position_step(state: Validation) -> StageReport:
     return result.report
 
 
+def _physics_step(state: Validation) -> StageReport | None:
+    from prompt2craft.physics.simulation import run_function_test
+
+    function = state.options.get("function")
+    if not function:
+        return None
+    assert state.assembly is not None  # the position step passed
+    result = run_function_test(function, state.assembly, seed=state.options.get("seed", 0))
+    return result.report
+
+
 VALIDATION_STEPS: list[tuple[str, ValidationStep]] = [
     ("format", _format_step),
     ("position", _position_step),
+    ("physics", _physics_step),
 ]
 """The steps of ``validate`` in order; the run stops after the first step that fails.
 
-Later stages (physics with ``--function``) are appended here and show up in
-the same JSON shape: their names in ``stages``, their failures in ``failures``.
+Every stage shows up in the same JSON shape: its name in ``stages``, its failures in
+``failures``; physics runs only when a function test is named (``--function``).
 """
 
 
@@ -173,6 +186,8 @@ def run_validation(file: str, data: bytes, scene: Scene, **options: Any) -> Vali
     state = Validation(file=file, data=data, scene=scene, options=options)
     for _name, step in VALIDATION_STEPS:
         report = step(state)
+        if report is None:
+            continue
         state.reports.append(report)
         if not report.ok:
             break
@@ -243,15 +258,44 @@ def _validation_text(state: Validation) -> str:
     return "\n".join(lines)
 
 
+def _function_name(name: str | None) -> str | None:
+    """A registered function test name, checked before any work (did-you-mean on a typo)."""
+    if name is None:
+        return None
+    from prompt2craft.registry import function_tests
+
+    return function_tests.entry(name).name
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
-    """``prompt2craft validate``."""
+    """``prompt2craft validate`` (and ``simulate``, which requires ``--function``)."""
+    function = _function_name(args.function)
     data = _read_input(args.file)
     scene = _load_scene(args.scene)
-    state = run_validation(args.file, data, scene)
+    state = run_validation(args.file, data, scene, function=function, seed=args.seed)
     if args.json:
         _print_json(validation_json(state))
     else:
         print(_validation_text(state))
+        physics = next((r for r in state.reports if r.stage == "physics"), None)
+        if physics is not None and getattr(args, "show_measurements", False):
+            print(json.dumps(physics.measurements, indent=2, default=str))
+    return EXIT_OK if state.ok else EXIT_INVALID
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """``prompt2craft render``: validate, place and draw the craft to a PNG (offscreen)."""
+    from prompt2craft.physics.render import render_png
+
+    data = _read_input(args.file)
+    scene = _load_scene(args.scene)
+    state = run_validation(args.file, data, scene)
+    if state.assembly is None:
+        print(_validation_text(state))
+        print(f"nothing rendered: {args.file} could not be placed", file=sys.stderr)
+        return EXIT_INVALID
+    render_png(state.assembly, args.out, width=args.width, height=args.height, camera=args.camera)
+    print(f"wrote {args.out}" + ("" if state.ok else " (the craft has failures: see validate)"))
     return EXIT_OK if state.ok else EXIT_INVALID
 
 
@@ -265,7 +309,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     prompt = build_prompt(category, Path(args.image) if args.image else None, scene=scene)
     backend = get_backend(args.backend)
     answer = backend.complete(prompt.to_request(seed=args.seed))
-    state = run_validation(f"{args.backend} answer", answer.text.encode("utf-8"), scene)
+    function = None if args.no_physics else category.function
+    state = run_validation(
+        f"{args.backend} answer", answer.text.encode("utf-8"), scene, function=function
+    )
     if args.out is not None and state.plan is not None and state.ok:
         _write_output(state.plan.to_json(), args.out)
     if args.json:
@@ -296,7 +343,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     if state.assembly is None:
         print(f"nothing exported: {args.file} could not be placed", file=sys.stderr)
         return EXIT_INVALID
-    path = export_assembly(state.assembly, args.out, format=args.format, units=args.units)
+    if (args.format or Path(args.out).suffix.lstrip(".")).lower() in ("xml", "mjcf"):
+        from prompt2craft.physics.model import export_mjcf
+
+        path = export_mjcf(state.assembly, args.out)
+    else:
+        path = export_assembly(state.assembly, args.out, format=args.format, units=args.units)
     print(f"wrote {path}" + ("" if state.ok else " (the craft has failures, see above)"))
     return EXIT_OK if state.ok else EXIT_INVALID
 
@@ -408,7 +460,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="plan a craft for a category with an LLM backend (default: offline) and validate it",
         description=(
             "Build the prompt for a category (and image), ask an LLM backend for a plan and run "
-            "every validation stage on its answer. The default backend is the offline template "
+            "every stage on its answer: format, position (placement, collisions), and the "
+            "category's physics function test. The default backend is the offline template "
             "planner: no API key needed."
         ),
     )
@@ -421,6 +474,9 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     plan.add_argument("--out", metavar="FILE", help="write the valid plan (paper JSON) to FILE")
     plan.add_argument("--json", action="store_true", help="print one JSON object")
+    plan.add_argument(
+        "--no-physics", action="store_true", help="skip the category's physics function test"
+    )
     plan.set_defaults(handler=cmd_plan)
 
     validate = commands.add_parser(
@@ -434,20 +490,57 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
     validate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     validate.add_argument("--json", action="store_true", help="print one JSON object")
+    validate.add_argument(
+        "--function",
+        metavar="TEST",
+        help="also run this physics function test (hit, support, rolling, or a registered one)",
+    )
+    validate.add_argument("--seed", type=int, default=0, help="seed of the function test")
     validate.set_defaults(handler=cmd_validate)
+
+    simulate = commands.add_parser(
+        "simulate",
+        help="validate a plan or answer and run a physics function test; print its measurements",
+        description=(
+            "Validate, place and simulate a craft in MuJoCo under a function test (hit, "
+            "support, rolling, or a registered one). Exit 0 when it performs the function."
+        ),
+    )
+    simulate.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    simulate.add_argument("--function", metavar="TEST", required=True, help="function test name")
+    simulate.add_argument("--seed", type=int, default=0, help="seed of the function test")
+    simulate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    simulate.set_defaults(handler=cmd_validate, show_measurements=True)
+
+    render = commands.add_parser(
+        "render",
+        help="validate a plan or answer and render its craft to a PNG (offscreen OpenGL)",
+        description=(
+            "Validate and place a craft and draw it offscreen with MuJoCo (EGL, or OSMesa). "
+            "Without a working OpenGL backend it says which packages to install."
+        ),
+    )
+    render.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    render.add_argument("--out", metavar="FILE", required=True, help="PNG file to write")
+    render.add_argument("--camera", default="iso", choices=("iso", "front", "side", "top"))
+    render.add_argument("--width", type=int, default=640, help="pixels")
+    render.add_argument("--height", type=int, default=480, help="pixels")
+    render.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    render.set_defaults(handler=cmd_render)
 
     export = commands.add_parser(
         "export",
-        help="validate a plan or LLM answer and write its craft as GLB, glTF, STL, OBJ or JSON",
+        help="write a validated craft as GLB, glTF, STL, OBJ, JSON or MJCF (.xml)",
         description=(
             "Validate a plan or raw LLM answer, place it and write the assembly to a file "
-            "(format from the suffix or --format). A craft that places but fails a check is "
-            "still written, with exit code 1. See docs/exports.md."
+            "(format from the suffix or --format; .xml is the MuJoCo model, MJCF). A craft that "
+            "places but fails a check is still written, with exit code 1. See docs/exports.md."
         ),
     )
     export.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
     export.add_argument("--out", metavar="FILE", required=True, help="file to write, e.g. bus.glb")
-    export.add_argument("--format", choices=("glb", "gltf", "stl", "obj", "json"))
+    export.add_argument("--format", choices=("glb", "gltf", "stl", "obj", "json", "mjcf"))
     export.add_argument("--units", choices=("mm", "m"), help="override the format's own units")
     export.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     export.set_defaults(handler=cmd_export)

@@ -374,7 +374,24 @@ validators: Registry[Any] = Registry(
 )
 """Validators: objects with ``stage`` (``format``/``position``) and ``check(context)``."""
 
-function_tests: Registry[Any] = Registry("function_tests")
+
+def _check_function_test(name: str, obj: Any) -> None:
+    if not callable(getattr(obj, "run", None)) or not callable(getattr(obj, "customize", None)):
+        raise RegistryError(
+            f"a function test is a prompt2craft.physics.simulation.FunctionTest instance (or a "
+            f"function registered with @function_test); {name!r} is {type(obj).__name__}"
+        )
+
+
+function_tests: Registry[Any] = Registry(
+    "function_tests",
+    builtin_modules=(
+        "prompt2craft.physics.hit",
+        "prompt2craft.physics.rolling",
+        "prompt2craft.physics.support",
+    ),
+    check=_check_function_test,
+)
 """Physics function tests (``hit``, ``support``, ``rolling`` and users' own)."""
 
 categories: Registry[Any] = Registry(

@@ -461,7 +461,7 @@ def test_plan_json_includes_the_answer(capsys: pytest.CaptureFixture[str]) -> No
     report = json.loads(text)
     assert code == 0 and report["ok"] is True and report["category"] == "hammer"
     assert report["backend"] == "offline" and "```json" in report["answer"]
-    assert report["stages"] == ["format", "position"] and report["failures"] == []
+    assert report["stages"] == ["format", "position", "physics"] and report["failures"] == []
 
 
 def test_plan_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
@@ -548,3 +548,60 @@ def test_export_bad_format_is_a_usage_error(
 ) -> None:
     code, _, err = run(capsys, "export", str(hammer_plan), "--out", str(tmp_path / "x.ply"))
     assert code == 2 and "glb" in err
+
+
+# ----------------------------------------------------------------------------------------- physics
+
+
+def test_validate_with_a_function_test(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path
+) -> None:
+    code, out, _ = run(capsys, "validate", str(hammer_plan), "--function", "hit", "--json")
+    result = json.loads(out)
+    assert code == 0 and result["stages"] == ["format", "position", "physics"]
+    code, _, err = run(capsys, "validate", str(hammer_plan), "--function", "roling")
+    assert code == 2 and "Did you mean 'rolling'" in err
+
+
+def test_simulate_prints_the_measurements_and_fails_with_exit_1(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path
+) -> None:
+    code, out, _ = run(capsys, "simulate", str(hammer_plan), "--function", "hit")
+    assert code == 0 and '"first_contact": "Head_1"' in out
+    code, out, _ = run(capsys, "simulate", str(hammer_plan), "--function", "rolling")
+    assert code == 1 and "failed the physics stage" in out  # pushed, a hammer falls over
+
+
+def test_plan_runs_the_category_function_test(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run(capsys, "plan", "bus", "--json")
+    assert code == 0 and json.loads(out)["stages"] == ["format", "position", "physics"]
+    code, out, _ = run(capsys, "plan", "bus", "--json", "--no-physics")
+    assert code == 0 and json.loads(out)["stages"] == ["format", "position"]
+
+
+def test_export_mjcf_loads_in_mujoco(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path, tmp_path: Path
+) -> None:
+    import mujoco
+
+    out = tmp_path / "hammer.xml"
+    code, _, _ = run(capsys, "export", str(hammer_plan), "--out", str(out))
+    assert code == 0
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.nbody >= 2 and model.ngeom > 2
+
+
+def test_render_writes_a_png(
+    capsys: pytest.CaptureFixture[str], hammer_plan: Path, tmp_path: Path
+) -> None:
+    from prompt2craft.physics.render import RenderError
+
+    out = tmp_path / "hammer.png"
+    try:
+        code, _, err = run(capsys, "render", str(hammer_plan), "--out", str(out), "--width", "64",
+                           "--height", "48")  # fmt: skip
+    except RenderError as error:  # pragma: no cover - only without any OpenGL
+        pytest.skip(f"no OpenGL backend: {error}")
+    if code == 2 and "OpenGL" in err:  # pragma: no cover - only without any OpenGL
+        pytest.skip(err)
+    assert code == 0 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,27 @@
+"""Physics: the MuJoCo model of an assembly, its settings, MJCF export and offscreen renders."""
+
+from __future__ import annotations
+
+from prompt2craft.physics.model import (
+    CAMERA_NAMES,
+    CraftModel,
+    CraftModelError,
+    SpecParts,
+    build_model,
+    export_mjcf,
+)
+from prompt2craft.physics.render import RenderError, configure_gl, render_png
+from prompt2craft.physics.settings import PhysicsSettings
+
+__all__ = [
+    "CAMERA_NAMES",
+    "CraftModel",
+    "CraftModelError",
+    "PhysicsSettings",
+    "RenderError",
+    "SpecParts",
+    "build_model",
+    "configure_gl",
+    "export_mjcf",
+    "render_png",
+]

@@ -1,0 +1,130 @@
+"""The ``rolling.v1`` function test: pushed forward, the wheels turn and the craft travels."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from prompt2craft.physics.simulation import FunctionTest, Outcome, Simulation
+from prompt2craft.registry import function_tests
+
+
+class RollingTest(FunctionTest):
+    """Push the most-connected part forward (+X); every function part must turn and the craft
+    must travel forward without veering.
+
+    Setup: the craft stands on flat ground; after ``settle_s`` a constant forward force of
+    ``force_per_kg_n`` newtons per kilogram of craft is applied at the centre of mass of the
+    body holding the most-connected part (the part with the most connections, declared by it or
+    naming it; ties: the first in the plan).
+    Success: every ``exec_function`` part turns at least ``min_turns`` full rotations about its
+    own axis (a cylinder's axis; Y for a cuboid), the pushed part travels at least
+    ``min_distance_m`` forward (simulation scale, m), and its sideways drift is at most
+    ``max_veer`` times the forward distance (0.2: about 11 degrees off straight).
+    Failures: ``physics.rolling.not_enough_rotation``, ``physics.rolling.not_enough_distance``,
+    ``physics.rolling.veered``.
+    """
+
+    name = "rolling"
+
+    def __init__(
+        self,
+        *,
+        force_per_kg_n: float = 2.0,
+        duration_s: float = 3.0,
+        settle_s: float = 0.2,
+        min_turns: float = 1.0,
+        min_distance_m: float = 1.0,
+        max_veer: float = 0.2,
+    ) -> None:
+        self.force_per_kg_n = force_per_kg_n
+        self.duration_s = duration_s
+        self.settle_s = settle_s
+        self.min_turns = min_turns
+        self.min_distance_m = min_distance_m
+        self.max_veer = max_veer
+
+    def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
+        assembly = sim.craft.assembly
+        self.pushed = max(
+            assembly.names, key=lambda name: (assembly.degree(name), -assembly.names.index(name))
+        )
+        self.wheels = [part.name for part in assembly if part.exec_function]
+        self.axes = {
+            name: np.eye(3)[assembly.part(name).axis if assembly.part(name).axis is not None else 1]
+            for name in self.wheels
+        }
+        self.angles = dict.fromkeys(self.wheels, 0.0)
+        self.force = self.force_per_kg_n * float(np.sum(sim.model.body_mass))
+        self.start: np.ndarray | None = None
+
+    def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
+        if sim.time_s < self.settle_s:
+            return
+        if self.start is None:
+            self.start = sim.position(self.pushed)
+        sim.apply_force(self.pushed, (self.force, 0.0, 0.0))
+
+    def after_step(self, sim: Simulation) -> None:
+        if self.start is None:
+            return
+        dt = sim.model.opt.timestep
+        for name in self.wheels:
+            axis = sim.rotation_matrix(name) @ self.axes[name]
+            self.angles[name] += float(sim.angular_velocity(name) @ axis) * dt
+
+    def evaluate(self, sim: Simulation) -> Outcome:
+        start = self.start if self.start is not None else sim.position(self.pushed)
+        moved = sim.position(self.pushed) - start
+        forward, drift = float(moved[0]), float(abs(moved[1]))
+        turns = {name: abs(angle) / (2 * math.pi) for name, angle in self.angles.items()}
+        measurements: dict[str, Any] = {
+            "pushed_part": self.pushed,
+            "force_n": round(self.force, 3),
+            "forward_m": round(forward, 4),
+            "drift_m": round(drift, 4),
+            "turns": {name: round(value, 3) for name, value in turns.items()},
+        }
+        slow = [name for name, value in turns.items() if value < self.min_turns]
+        if slow:
+            listed = ", ".join(f"'{name}' {turns[name]:.2f}" for name in slow)
+            return Outcome(
+                success=False,
+                code="physics.rolling.not_enough_rotation",
+                message=(
+                    f"Pushed forward, the function parts did not turn enough: {listed} "
+                    f"rotation(s), at least {self.min_turns:g} needed (the craft moved "
+                    f"{forward:.2f} m). Wheels must touch the ground and turn freely: put them on "
+                    f"axles that turn in holes (NON_FIXED), or let them turn on a fixed axle, and "
+                    f"keep them clear of the body."
+                ),
+                measurements=measurements,
+            )
+        if forward < self.min_distance_m:
+            return Outcome(
+                success=False,
+                code="physics.rolling.not_enough_distance",
+                message=(
+                    f"Pushed forward with {self.force:.0f} N, the craft travelled only "
+                    f"{forward:.2f} m (at least {self.min_distance_m:g} m needed): something "
+                    f"drags on the ground or blocks the wheels."
+                ),
+                measurements=measurements,
+            )
+        if drift > self.max_veer * forward:
+            return Outcome(
+                success=False,
+                code="physics.rolling.veered",
+                message=(
+                    f"The craft veered: {drift:.2f} m sideways over {forward:.2f} m forward "
+                    f"(at most {self.max_veer:g} x the distance). Make the wheels and axles "
+                    f"symmetric left-right and aligned with the FRONT_BACK direction."
+                ),
+                measurements=measurements,
+            )
+        return Outcome(success=True, measurements=measurements)
+
+
+function_tests.register("rolling.v1", RollingTest())

@@ -1,0 +1,470 @@
+"""Running a function test: the simulation loop, the shared failure conditions and the test API.
+
+Every function test runs through ``Simulation.step``, which watches the conditions shared by all
+tests (paper, "Physics simulation"), in this order of precedence:
+
+1. ``physics.unstable``: the simulation diverged (MuJoCo's bad-qacc/qpos/qvel warnings,
+   non-finite state, or a speed above ``FailureLimits.max_speed_m_s``). Automatic reset is
+   disabled in the model, so divergence is never silently hidden; it is never a pass and never
+   an ordinary functional failure.
+2. ``physics.separated``: two parts joined by a NON_FIXED connection (fixed ones are one rigid
+   body) are farther apart than ``FailureLimits.separation_mm`` (craft scale) at a check. The
+   distance is between their real geoms (contacts count as 0).
+3. ``physics.ground_contact``: a part that was not touching the ground at the start (farther
+   than ``FailureLimits.ground_mm``) touches it later.
+
+A test is a ``FunctionTest`` subclass with hooks called in this order: ``customize`` (add bodies
+to the spec), ``initialize`` (after compile), then per step ``before_step`` / ``after_step``, and
+``evaluate`` at the end; or a plain function registered with ``@function_test`` that drives the
+``Simulation`` itself. The random state is always passed in, never global.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from prompt2craft.assembly import Assembly
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.reports import Failure, StageReport
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from prompt2craft.physics.model import CraftModel
+    from prompt2craft.physics.settings import PhysicsSettings
+
+
+@dataclass(frozen=True)
+class FailureLimits:
+    """Thresholds of the shared failure conditions.
+
+    Attributes:
+        separation_mm: Two NON_FIXED-connected parts farther apart than this (craft scale, mm)
+            have separated.
+        ground_mm: A part within this distance of the ground at the start touches it (mm,
+            craft scale).
+        max_speed_m_s: Any body faster than this (simulation scale) means divergence.
+        check_every: Steps between separation checks (contacts are checked every step).
+    """
+
+    separation_mm: float = 2.0
+    ground_mm: float = 0.5
+    max_speed_m_s: float = 100.0
+    check_every: int = 10
+
+
+class _Stop(Exception):
+    """Raised inside ``Simulation.step`` to end a run on a shared failure."""
+
+    def __init__(self, failure: Failure) -> None:
+        super().__init__(failure.message)
+        self.failure = failure
+
+
+class Outcome(BaseModel):
+    """What a function test decided: success, a code, a message for the LLM and measurements."""
+
+    model_config = ConfigDict(frozen=True)
+
+    success: bool
+    code: str = ""
+    message: str = ""
+    measurements: dict[str, Any] = Field(default_factory=dict)
+
+
+class FunctionResult(BaseModel):
+    """The result of one function test on one craft.
+
+    Attributes:
+        test: The registered test name.
+        success: True when the craft performed the function and no shared failure occurred.
+        report: The physics stage report (a failure with its code and message when not
+            successful; the measurements either way).
+        simulated_s: Simulated time (s).
+        wall_s: Wall time of the run (s).
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    test: str
+    success: bool
+    report: StageReport
+    simulated_s: float
+    wall_s: float
+
+    @property
+    def measurements(self) -> dict[str, Any]:
+        """What the test measured (also in ``report.measurements``)."""
+        return self.report.measurements
+
+
+@dataclass
+class Simulation:
+    """A compiled craft model, its state and the shared failure monitors.
+
+    Lengths in the API are in simulation metres unless a name ends in ``_mm`` (craft scale).
+    """
+
+    craft: CraftModel
+    data: mujoco.MjData
+    limits: FailureLimits = field(default_factory=FailureLimits)
+    steps: int = 0
+    _grounded: dict[str, bool] = field(default_factory=dict)
+    _offsets: dict[str, np.ndarray] = field(default_factory=dict)
+    _pairs: list[tuple[str, str]] = field(default_factory=list)
+    _geom_part: dict[int, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        import mujoco
+
+        for part, geoms in self.craft.part_geoms.items():
+            for geom in geoms:
+                self._geom_part[geom] = part
+        assembly = self.craft.assembly
+        for group in self.craft.groups:  # a body sits at its group's bounding-box centre
+            low = np.min([assembly.part(name).min_mm for name in group], axis=0)
+            high = np.max([assembly.part(name).max_mm for name in group], axis=0)
+            for name in group:
+                offset_mm = np.array(assembly.part(name).center_mm) - (low + high) / 2
+                self._offsets[name] = np.array([self.craft.to_m(v) for v in offset_mm])
+        floor = self.craft.floor_geom_id
+        ground_m = self.craft.to_m(self.limits.ground_mm)
+        for part, geoms in self.craft.part_geoms.items():
+            distance = min(
+                mujoco.mj_geomDistance(self.craft.model, self.data, g, floor, 1.0, None)
+                for g in geoms
+            )
+            self._grounded[part] = distance <= ground_m
+        bodies = {part: self.craft.body_of_part[part] for part in self.craft.part_geoms}
+        self._pairs = sorted(
+            {
+                (c.part, c.to_part)
+                for c in self.craft.assembly.connections
+                if not c.fixed and bodies.get(c.part) != bodies.get(c.to_part)
+            }
+        )
+
+    # ------------------------------------------------------------------ reading the state
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The compiled MuJoCo model."""
+        return self.craft.model
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s)."""
+        return float(self.data.time)
+
+    def body_id(self, part: str) -> int:
+        """The MuJoCo body id of the rigid body that holds ``part``."""
+        return self.craft.body_id(part)
+
+    def position(self, part: str) -> np.ndarray:
+        """World position (m) of the centre of ``part``'s bounding box, as it moves."""
+        body = self.body_id(part)
+        return np.array(self.data.xpos[body]) + self.rotation_matrix(part) @ self._offsets[part]
+
+    def part_point(self, part: str, local_mm: Any) -> np.ndarray:
+        """World position (m) of a point given relative to ``part``'s centre at the start
+        (craft frame, mm), as the part moves; e.g. ``(0, 0, ez / 2)`` is its top face centre."""
+        local = np.array([self.craft.to_m(v) for v in local_mm])
+        return self.position(part) + self.rotation_matrix(part) @ local
+
+    def body_position(self, part: str) -> np.ndarray:
+        """World position (m) of the centre of mass of the body holding ``part``."""
+        return np.array(self.data.xipos[self.body_id(part)])
+
+    def angular_velocity(self, part: str) -> np.ndarray:
+        """World-frame angular velocity (rad/s) of the body holding ``part``."""
+        import mujoco
+
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self.body_id(part), velocity, 0
+        )
+        return velocity[:3]
+
+    def rotation_matrix(self, part: str) -> np.ndarray:
+        """World orientation (3 x 3) of the body holding ``part``."""
+        return np.array(self.data.xmat[self.body_id(part)]).reshape(3, 3)
+
+    # ------------------------------------------------------------------ acting
+
+    def apply_force(self, part: str, force_n: Any, point_m: Any | None = None) -> None:
+        """Add a world-frame force (N) on the body of ``part`` at ``point_m`` (default: its
+        centre of mass) for the next step; forces are cleared after every step."""
+        import mujoco
+
+        body = self.body_id(part)
+        point = self.data.xipos[body] if point_m is None else np.asarray(point_m, dtype=float)
+        mujoco.mj_applyFT(
+            self.model,
+            self.data,
+            np.asarray(force_n, dtype=float),
+            np.zeros(3),
+            point,
+            body,
+            self.data.qfrc_applied,
+        )
+
+    def step(self) -> None:
+        """Advance one timestep and check the shared failure conditions.
+
+        Raises:
+            _Stop: internally, on a shared failure (the runner turns it into the result).
+        """
+        import mujoco
+
+        mujoco.mj_step(self.model, self.data)
+        self.data.qfrc_applied[:] = 0.0
+        self.steps += 1
+        self._check_stable()
+        self._check_ground()
+        if self.steps % self.limits.check_every == 0:
+            self._check_separation()
+
+    def run(self, seconds: float, each_step: Callable[[Simulation], None] | None = None) -> None:
+        """Step for ``seconds`` of simulated time, calling ``each_step(sim)`` before each step."""
+        for _ in range(max(0, round(seconds / self.model.opt.timestep))):
+            if each_step is not None:
+                each_step(self)
+            self.step()
+
+    # ------------------------------------------------------------------ shared failures
+
+    def _check_stable(self) -> None:
+        import mujoco
+
+        warnings = self.data.warning
+        bad = [
+            name
+            for name, kind in (
+                ("acceleration", mujoco.mjtWarning.mjWARN_BADQACC),
+                ("position", mujoco.mjtWarning.mjWARN_BADQPOS),
+                ("velocity", mujoco.mjtWarning.mjWARN_BADQVEL),
+            )
+            if warnings[int(kind)].number > 0
+        ]
+        speed = float(np.max(np.abs(self.data.qvel))) if self.model.nv else 0.0
+        if bad or not np.all(np.isfinite(self.data.qpos)) or speed > self.limits.max_speed_m_s:
+            reason = (
+                f"MuJoCo reported a bad {' and '.join(bad)}"
+                if bad
+                else f"a speed of {speed:.3g} m/s (limit {self.limits.max_speed_m_s:g})"
+                if math.isfinite(speed)
+                else "non-finite positions"
+            )
+            raise _Stop(
+                Failure(
+                    code="physics.unstable",
+                    message=(
+                        f"The simulation became unstable at t = {self.time_s:.3f} s ({reason}): "
+                        f"the craft could not be judged. This usually means parts were placed "
+                        f"interpenetrating or jammed; check the sizes and clearances of parts "
+                        f"that are inserted or pressed together."
+                    ),
+                    details={"time_s": self.time_s, "reason": reason},
+                )
+            )
+
+    def _check_ground(self) -> None:
+        floor = self.craft.floor_geom_id
+        active = self.data.contact.exclude[: self.data.ncon] == 0  # excluded: in a gap, no force
+        contacts = self.data.contact.geom[: self.data.ncon][active]
+        for first, second in contacts:
+            other = second if first == floor else first if second == floor else None
+            if other is None:
+                continue
+            part = self._geom_part.get(int(other))
+            if part is not None and not self._grounded[part]:
+                raise _Stop(
+                    Failure(
+                        code="physics.ground_contact",
+                        message=(
+                            f"'{part}' did not touch the ground at the start but touched it at "
+                            f"t = {self.time_s:.2f} s: the craft sagged, tipped or fell apart. "
+                            f"Only the parts meant to stand on the ground (legs, wheels, the "
+                            f"bottom of the craft) may touch it."
+                        ),
+                        location=f"part '{part}'",
+                        details={"part": part, "time_s": self.time_s},
+                    )
+                )
+
+    def _check_separation(self) -> None:
+        import mujoco
+
+        if not self._pairs:
+            return
+        active = self.data.contact.exclude[: self.data.ncon] == 0
+        touching = {
+            frozenset((self._geom_part.get(int(a)), self._geom_part.get(int(b))))
+            for a, b in self.data.contact.geom[: self.data.ncon][active]
+        }
+        limit = self.craft.to_m(self.limits.separation_mm)
+        for first, second in self._pairs:
+            if frozenset((first, second)) in touching:
+                continue
+            distance = min(
+                mujoco.mj_geomDistance(self.model, self.data, a, b, limit * 1.01, None)
+                for a in self.craft.part_geoms[first]
+                for b in self.craft.part_geoms[second]
+            )
+            if distance > limit:
+                gap_mm = self.craft.to_mm(distance)
+                raise _Stop(
+                    Failure(
+                        code="physics.separated",
+                        message=(
+                            f"'{first}' separated from '{second}' at t = {self.time_s:.2f} s "
+                            f"(more than {self.limits.separation_mm:g} mm apart at craft scale): "
+                            f"a NON_FIXED connection only holds by shape. Make the joint FIXED, "
+                            f"or hold the part in a hole so it cannot come off."
+                        ),
+                        location=f"parts '{first}' and '{second}'",
+                        details={"parts": [first, second], "gap_mm": round(gap_mm, 3)},
+                    )
+                )
+
+
+class FunctionTest:
+    """Base class of physics function tests (register with ``function_tests.register``).
+
+    Hooks, in the order they are called (override what you need):
+
+    1. ``customize(spec, parts)`` — before compiling: add bodies, sites, a mocap driver.
+    2. ``initialize(sim, rng)`` — after compiling, at t = 0.
+    3. per step: ``before_step(sim, rng)`` (apply forces), the step, ``after_step(sim)``.
+    4. ``evaluate(sim) -> Outcome`` — after ``duration_s`` of simulated time.
+
+    Attributes:
+        name: Base name of the test (``rolling``); codes are ``physics.<name>.<reason>``.
+        duration_s: Simulated time (s).
+    """
+
+    name: ClassVar[str] = "custom"
+    duration_s: float = 2.0
+
+    def customize(self, spec: mujoco.MjSpec, parts: Any) -> None:
+        """Add to the model before it is compiled (default: nothing)."""
+
+    def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
+        """Prepare at t = 0 (default: nothing)."""
+
+    def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
+        """Act before each step, e.g. apply forces (default: nothing)."""
+
+    def after_step(self, sim: Simulation) -> None:
+        """Measure after each step (default: nothing)."""
+
+    def evaluate(self, sim: Simulation) -> Outcome:
+        """Decide success at the end."""
+        raise NotImplementedError
+
+    def run(self, sim: Simulation, rng: np.random.Generator) -> Outcome:
+        """Call the hooks in order (the runner calls this after ``customize``)."""
+        self.initialize(sim, rng)
+        for _ in range(max(0, round(self.duration_s / sim.model.opt.timestep))):
+            self.before_step(sim, rng)
+            sim.step()
+            self.after_step(sim)
+        return self.evaluate(sim)
+
+
+class _FunctionStyleTest(FunctionTest):
+    """A plain function ``fn(sim, rng) -> Outcome | bool`` wrapped as a FunctionTest."""
+
+    def __init__(self, function: Callable[..., Any], name: str) -> None:
+        self.function = function
+        self.name = name  # type: ignore[misc]
+        self.__doc__ = function.__doc__
+
+    def run(self, sim: Simulation, rng: np.random.Generator) -> Outcome:
+        result = self.function(sim, rng)
+        if isinstance(result, Outcome):
+            return result
+        if isinstance(result, bool):
+            return Outcome(success=result, code="" if result else f"physics.{self.name}.failed")
+        raise ConfigurationError(
+            f"function test {self.name!r} returned {type(result).__name__}; return an Outcome "
+            f"or a bool"
+        )
+
+
+def function_test(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Register a plain function as a function test: ``@function_test("tips_over.v1")``.
+
+    The function receives ``(sim, rng)`` after the model is built, drives the simulation itself
+    (``sim.apply_force``, ``sim.step``, ``sim.run``) and returns an ``Outcome`` (or a bool). The
+    shared failure conditions are checked on every step as for class-based tests.
+    """
+    from prompt2craft.registry import function_tests, split_version
+
+    def decorator(function: Callable[..., Any]) -> Callable[..., Any]:
+        test = _FunctionStyleTest(function, split_version(name)[0])
+        function_tests.register(name, test, origin=f"{function.__module__}:{function.__qualname__}")
+        return function
+
+    return decorator
+
+
+def run_function_test(
+    test: str | FunctionTest,
+    assembly: Assembly,
+    *,
+    settings: PhysicsSettings | None = None,
+    limits: FailureLimits | None = None,
+    seed: int = 0,
+) -> FunctionResult:
+    """Simulate ``assembly`` under a function test and judge it.
+
+    Args:
+        test: A registered test name (``"rolling"``) or a ``FunctionTest`` object.
+        assembly: The posed craft (from placement).
+        settings: Physics settings (paper defaults).
+        limits: Thresholds of the shared failure conditions.
+        seed: Seed of the random state passed to the test (same seed, same verdict).
+    """
+    from prompt2craft.physics.model import build_model
+    from prompt2craft.registry import function_tests
+
+    name = test if isinstance(test, str) else test.name
+    if isinstance(test, str):
+        entry = function_tests.entry(test)
+        name, test = entry.name, entry.obj
+    test = copy.copy(test)  # a run keeps its state on its own copy: registered tests stay clean
+    start = time.perf_counter()
+    craft = build_model(assembly, settings, customize=test.customize)
+    sim = Simulation(craft, craft.make_data(), limits or FailureLimits())
+    rng = np.random.default_rng(seed)
+    try:
+        outcome = test.run(sim, rng)
+        failures = () if outcome.success else (_outcome_failure(outcome, name),)
+        measurements = dict(outcome.measurements)
+    except _Stop as stop:
+        failures, measurements = (stop.failure,), {}
+    measurements.update(simulated_s=round(sim.time_s, 6), steps=sim.steps)
+    wall = time.perf_counter() - start
+    report = StageReport(
+        stage="physics", failures=failures, measurements=measurements, duration_s=wall
+    )
+    return FunctionResult(
+        test=name, success=not failures, report=report, simulated_s=sim.time_s, wall_s=wall
+    )
+
+
+def _outcome_failure(outcome: Outcome, test: str) -> Failure:
+    return Failure(
+        code=outcome.code or f"physics.{test}.failed",
+        message=outcome.message or f"The craft failed the {test} test.",
+        details=dict(outcome.measurements),
+    )

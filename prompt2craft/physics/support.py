@@ -1,0 +1,103 @@
+"""The ``support.v1`` function test: under a downward push on its top, nothing moves."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from prompt2craft.physics.simulation import FunctionTest, Outcome, Simulation
+from prompt2craft.registry import function_tests
+
+
+class SupportTest(FunctionTest):
+    """A continuous downward force on the top surfaces of the function parts; nothing may move.
+
+    Setup: the craft stands on flat ground and settles for ``settle_s``; then a downward force of
+    ``force_n`` newtons is applied on the top face of every ``exec_function`` part for the rest
+    of ``duration_s``, at the face's centre moved by a seeded random offset of up to
+    ``jitter_mm`` (craft scale) in X and Y: a real load is never exactly centred, so a part
+    balanced on an edge or a curved side does not pass by symmetry alone.
+    Success: every part and the whole craft (the mean of the part centres) stay within
+    ``max_displacement_m`` (simulation scale: 1 cm) of where they settled.
+    Failure: ``physics.support.moved`` naming the part that moved most and by how much.
+    """
+
+    name = "support"
+
+    def __init__(
+        self,
+        *,
+        force_n: float = 500.0,
+        duration_s: float = 2.0,
+        settle_s: float = 0.3,
+        max_displacement_m: float = 0.01,
+        jitter_mm: float = 5.0,
+    ) -> None:
+        self.force_n = force_n
+        self.jitter_mm = jitter_mm
+        self.duration_s = duration_s
+        self.settle_s = settle_s
+        self.max_displacement_m = max_displacement_m
+
+    def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
+        assembly = sim.craft.assembly
+        self.loaded = [part.name for part in assembly if part.exec_function]
+        self.tops = {}
+        for name in self.loaded:
+            extents = assembly.part(name).extents_mm
+            dx, dy = rng.uniform(-1.0, 1.0, 2) * self.jitter_mm
+            dx = float(np.clip(dx, -extents[0] / 2, extents[0] / 2))
+            dy = float(np.clip(dy, -extents[1] / 2, extents[1] / 2))
+            self.tops[name] = (dx, dy, extents[2] / 2)
+        self.names = assembly.names
+        self.settled: dict[str, np.ndarray] | None = None
+        self.worst = dict.fromkeys(self.names, 0.0)
+        self.craft_worst = 0.0
+
+    def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
+        if sim.time_s < self.settle_s:
+            return
+        if self.settled is None:
+            self.settled = {name: sim.position(name) for name in self.names}
+        for name in self.loaded:
+            sim.apply_force(name, (0.0, 0.0, -self.force_n), sim.part_point(name, self.tops[name]))
+
+    def after_step(self, sim: Simulation) -> None:
+        if self.settled is None:
+            return
+        moves = {name: sim.position(name) - self.settled[name] for name in self.names}
+        for name, move in moves.items():
+            self.worst[name] = max(self.worst[name], float(np.linalg.norm(move)))
+        mean = np.mean(list(moves.values()), axis=0)
+        self.craft_worst = max(self.craft_worst, float(np.linalg.norm(mean)))
+
+    def evaluate(self, sim: Simulation) -> Outcome:
+        worst_part = max(self.names, key=lambda name: self.worst[name])
+        measurements: dict[str, Any] = {
+            "force_n": self.force_n,
+            "loaded_parts": self.loaded,
+            "load_points_mm": {name: [round(v, 3) for v in top] for name, top in self.tops.items()},
+            "max_displacement_m": round(self.worst[worst_part], 5),
+            "craft_displacement_m": round(self.craft_worst, 5),
+            "displacement_m": {name: round(value, 5) for name, value in self.worst.items()},
+        }
+        moved = self.worst[worst_part]
+        if moved >= self.max_displacement_m or self.craft_worst >= self.max_displacement_m:
+            return Outcome(
+                success=False,
+                code="physics.support.moved",
+                message=(
+                    f"Under {self.force_n:g} N pushed down on the top of "
+                    f"{', '.join(repr(n) for n in self.loaded)}, '{worst_part}' moved "
+                    f"{moved * 100:.1f} cm (the craft {self.craft_worst * 100:.1f} cm; at most "
+                    f"{self.max_displacement_m * 100:g} cm allowed): the craft tips, slides or "
+                    f"gives way. Put supports (legs, panels) under the loaded parts, spread them "
+                    f"to the corners, and fix loose parts (FIXED)."
+                ),
+                measurements=measurements,
+            )
+        return Outcome(success=True, measurements=measurements)
+
+
+function_tests.register("support.v1", SupportTest())
