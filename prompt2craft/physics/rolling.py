@@ -57,23 +57,26 @@ class RollingTest(FunctionTest):
             for name in self.wheels
         }
         self.angles = dict.fromkeys(self.wheels, 0.0)
+        self.previous = {name: sim.rotation_matrix(name) for name in self.wheels}
         self.force = self.force_per_kg_n * float(np.sum(sim.model.body_mass))
         self.start: np.ndarray | None = None
 
     def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
-        if sim.time_s < self.settle_s:
-            return
-        if self.start is None:
+        if self.start is None and sim.time_s >= self.settle_s:
             self.start = sim.position(self.pushed)
-        sim.apply_force(self.pushed, (self.force, 0.0, 0.0))
+            sim.hold_force(self.pushed, (self.force, 0.0, 0.0))
 
     def after_step(self, sim: Simulation) -> None:
-        if self.start is None:
+        # Every few steps, add the rotation since the last sample about each wheel's own axis
+        # (exact for any rotation under half a turn between samples: 20 ms at 500 Hz).
+        if sim.steps % sim.limits.check_every:
             return
-        dt = sim.model.opt.timestep
         for name in self.wheels:
-            axis = sim.rotation_matrix(name) @ self.axes[name]
-            self.angles[name] += float(sim.angular_velocity(name) @ axis) * dt
+            now = sim.rotation_matrix(name)
+            delta = now @ self.previous[name].T
+            self.previous[name] = now
+            if self.start is not None:
+                self.angles[name] += float(_rotation_vector(delta) @ (now @ self.axes[name]))
 
     def evaluate(self, sim: Simulation) -> Outcome:
         start = self.start if self.start is not None else sim.position(self.pushed)
@@ -125,6 +128,21 @@ class RollingTest(FunctionTest):
                 measurements=measurements,
             )
         return Outcome(success=True, measurements=measurements)
+
+
+def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """The axis-angle vector (rad) of a 3 x 3 rotation matrix (angle below pi)."""
+    angle = math.acos(float(np.clip((np.trace(rotation) - 1.0) / 2.0, -1.0, 1.0)))
+    if angle < 1e-12:
+        return np.zeros(3)
+    axis = np.array(
+        [
+            rotation[2, 1] - rotation[1, 2],
+            rotation[0, 2] - rotation[2, 0],
+            rotation[1, 0] - rotation[0, 1],
+        ]
+    ) / (2.0 * math.sin(angle))
+    return axis * angle
 
 
 function_tests.register("rolling.v1", RollingTest())

@@ -10,6 +10,10 @@ tests (paper, "Physics simulation"), in this order of precedence:
 2. ``physics.separated``: two parts joined by a NON_FIXED connection (fixed ones are one rigid
    body) are farther apart than ``FailureLimits.separation_mm`` (craft scale) at a check. The
    distance is between their real geoms (contacts count as 0).
+
+The conditions are checked every ``FailureLimits.check_every`` steps (50 ms at 500 Hz): a
+divergence is caught within a few steps, a part that tips or falls stays on the ground far
+longer than that.
 3. ``physics.ground_contact``: a part that was not touching the ground at the start (farther
    than ``FailureLimits.ground_mm``) touches it later.
 
@@ -52,13 +56,14 @@ class FailureLimits:
         ground_mm: A part within this distance of the ground at the start touches it (mm,
             craft scale).
         max_speed_m_s: Any body faster than this (simulation scale) means divergence.
-        check_every: Steps between separation checks (contacts are checked every step).
+        check_every: Steps between checks of the shared conditions (25 steps = 50 ms at
+            500 Hz); held forces are re-aimed and tests sample at the same rate.
     """
 
     separation_mm: float = 2.0
     ground_mm: float = 0.5
     max_speed_m_s: float = 100.0
-    check_every: int = 10
+    check_every: int = 25
 
 
 class _Stop(Exception):
@@ -121,6 +126,11 @@ class Simulation:
     _offsets: dict[str, np.ndarray] = field(default_factory=dict)
     _pairs: list[tuple[str, str]] = field(default_factory=list)
     _geom_part: dict[int, str] = field(default_factory=dict)
+    _part_of_geom: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    _part_names: list[str] = field(default_factory=list)
+    _ungrounded: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    _held: list[tuple[str, np.ndarray, np.ndarray | None]] = field(default_factory=list)
+    _pushed: bool = False
 
     def __post_init__(self) -> None:
         import mujoco
@@ -143,6 +153,12 @@ class Simulation:
                 for g in geoms
             )
             self._grounded[part] = distance <= ground_m
+        # geom id -> index of its part (-1: floor, pegs, …), for vectorised contact checks
+        self._part_names = list(self.craft.part_geoms)
+        self._part_of_geom = np.full(self.model.ngeom, -1, dtype=int)
+        for index, part in enumerate(self._part_names):
+            self._part_of_geom[self.craft.part_geoms[part]] = index
+        self._ungrounded = np.array([not self._grounded[p] for p in self._part_names] + [False])
         bodies = {part: self.craft.body_of_part[part] for part in self.craft.part_geoms}
         self._pairs = sorted(
             {
@@ -173,11 +189,17 @@ class Simulation:
         body = self.body_id(part)
         return np.array(self.data.xpos[body]) + self.rotation_matrix(part) @ self._offsets[part]
 
+    def positions(self, parts: list[str]) -> np.ndarray:
+        """World positions (m, one row per part) of the centres of ``parts``, vectorised."""
+        bodies = [self.body_id(part) for part in parts]
+        offsets = np.array([self._offsets[part] for part in parts])
+        rotations = self.data.xmat[bodies].reshape(-1, 3, 3)
+        return self.data.xpos[bodies] + np.einsum("nij,nj->ni", rotations, offsets)
+
     def part_point(self, part: str, local_mm: Any) -> np.ndarray:
         """World position (m) of a point given relative to ``part``'s centre at the start
         (craft frame, mm), as the part moves; e.g. ``(0, 0, ez / 2)`` is its top face centre."""
-        local = np.array([self.craft.to_m(v) for v in local_mm])
-        return self.position(part) + self.rotation_matrix(part) @ local
+        return self.part_point_m(part, np.array([self.craft.to_m(v) for v in local_mm]))
 
     def body_position(self, part: str) -> np.ndarray:
         """World position (m) of the centre of mass of the body holding ``part``."""
@@ -201,7 +223,8 @@ class Simulation:
 
     def apply_force(self, part: str, force_n: Any, point_m: Any | None = None) -> None:
         """Add a world-frame force (N) on the body of ``part`` at ``point_m`` (default: its
-        centre of mass) for the next step; forces are cleared after every step."""
+        centre of mass) for the next step only (call it before every step to keep pushing; see
+        ``hold_force`` for a cheaper constant push)."""
         import mujoco
 
         body = self.body_id(part)
@@ -215,9 +238,42 @@ class Simulation:
             body,
             self.data.qfrc_applied,
         )
+        self._pushed = True
+
+    def hold_force(self, part: str, force_n: Any, local_mm: Any | None = None) -> None:
+        """Push the body of ``part`` with a constant world-frame force (N) from now on, at a
+        point fixed to the part (``local_mm`` from its centre at the start, craft mm; default:
+        its body's centre of mass). The point follows the part; it is re-aimed every
+        ``FailureLimits.check_every`` steps. ``release_forces`` stops every held force."""
+        local = None if local_mm is None else np.array([self.craft.to_m(v) for v in local_mm])
+        self._held.append((part, np.asarray(force_n, dtype=float), local))
+        self._aim_held_forces()
+
+    def release_forces(self) -> None:
+        """Stop every force started with ``hold_force``."""
+        self._held.clear()
+        self.data.xfrc_applied[:] = 0.0
+
+    def _aim_held_forces(self) -> None:
+        self.data.xfrc_applied[:] = 0.0
+        for part, force, local in self._held:
+            body = self.body_id(part)
+            torque = np.zeros(3)
+            if local is not None:
+                x, y, z = self.part_point_m(part, local) - self.data.xipos[body]
+                fx, fy, fz = force  # r x F, written out: numpy.cross costs more than the step
+                torque = np.array([y * fz - z * fy, z * fx - x * fz, x * fy - y * fx])
+            self.data.xfrc_applied[body, :3] += force
+            self.data.xfrc_applied[body, 3:] += torque
+
+    def part_point_m(self, part: str, local_m: np.ndarray) -> np.ndarray:
+        """World position (m) of a point given in metres relative to ``part``'s centre at the
+        start, as the part moves."""
+        return self.position(part) + self.rotation_matrix(part) @ local_m
 
     def step(self) -> None:
-        """Advance one timestep and check the shared failure conditions.
+        """Advance one timestep; every ``check_every`` steps check the shared failure
+        conditions and re-aim held forces.
 
         Raises:
             _Stop: internally, on a shared failure (the runner turns it into the result).
@@ -225,12 +281,16 @@ class Simulation:
         import mujoco
 
         mujoco.mj_step(self.model, self.data)
-        self.data.qfrc_applied[:] = 0.0
+        if self._pushed:
+            self.data.qfrc_applied[:] = 0.0
+            self._pushed = False
         self.steps += 1
-        self._check_stable()
-        self._check_ground()
         if self.steps % self.limits.check_every == 0:
+            self._check_stable()
+            self._check_ground()
             self._check_separation()
+            if self._held:
+                self._aim_held_forces()
 
     def run(self, seconds: float, each_step: Callable[[Simulation], None] | None = None) -> None:
         """Step for ``seconds`` of simulated time, calling ``each_step(sim)`` before each step."""
@@ -277,28 +337,32 @@ class Simulation:
             )
 
     def _check_ground(self) -> None:
+        ncon = self.data.ncon
+        if not ncon:
+            return
+        contacts = self.data.contact
+        pairs = contacts.geom[:ncon][contacts.exclude[:ncon] == 0]  # excluded: in a gap, no force
         floor = self.craft.floor_geom_id
-        active = self.data.contact.exclude[: self.data.ncon] == 0  # excluded: in a gap, no force
-        contacts = self.data.contact.geom[: self.data.ncon][active]
-        for first, second in contacts:
-            other = second if first == floor else first if second == floor else None
-            if other is None:
-                continue
-            part = self._geom_part.get(int(other))
-            if part is not None and not self._grounded[part]:
-                raise _Stop(
-                    Failure(
-                        code="physics.ground_contact",
-                        message=(
-                            f"'{part}' did not touch the ground at the start but touched it at "
-                            f"t = {self.time_s:.2f} s: the craft sagged, tipped or fell apart. "
-                            f"Only the parts meant to stand on the ground (legs, wheels, the "
-                            f"bottom of the craft) may touch it."
-                        ),
-                        location=f"part '{part}'",
-                        details={"part": part, "time_s": self.time_s},
-                    )
+        others = np.where(
+            pairs[:, 0] == floor, pairs[:, 1], np.where(pairs[:, 1] == floor, pairs[:, 0], -1)
+        )
+        parts = np.where(others >= 0, self._part_of_geom[np.maximum(others, 0)], -1)
+        late = parts[self._ungrounded[parts]]
+        if late.size:
+            part = self._part_names[int(late[0])]
+            raise _Stop(
+                Failure(
+                    code="physics.ground_contact",
+                    message=(
+                        f"'{part}' did not touch the ground at the start but touched it at "
+                        f"t = {self.time_s:.2f} s: the craft sagged, tipped or fell apart. "
+                        f"Only the parts meant to stand on the ground (legs, wheels, the "
+                        f"bottom of the craft) may touch it."
+                    ),
+                    location=f"part '{part}'",
+                    details={"part": part, "time_s": self.time_s},
                 )
+            )
 
     def _check_separation(self) -> None:
         import mujoco

@@ -51,38 +51,39 @@ class SupportTest(FunctionTest):
             dy = float(np.clip(dy, -extents[1] / 2, extents[1] / 2))
             self.tops[name] = (dx, dy, extents[2] / 2)
         self.names = assembly.names
-        self.settled: dict[str, np.ndarray] | None = None
-        self.worst = dict.fromkeys(self.names, 0.0)
+        self.settled: np.ndarray | None = None
+        self.worst = np.zeros(len(self.names))
         self.craft_worst = 0.0
 
     def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
-        if sim.time_s < self.settle_s:
-            return
-        if self.settled is None:
-            self.settled = {name: sim.position(name) for name in self.names}
-        for name in self.loaded:
-            sim.apply_force(name, (0.0, 0.0, -self.force_n), sim.part_point(name, self.tops[name]))
+        if self.settled is None and sim.time_s >= self.settle_s:
+            self.settled = sim.positions(self.names)
+            for name in self.loaded:
+                sim.hold_force(name, (0.0, 0.0, -self.force_n), self.tops[name])
 
     def after_step(self, sim: Simulation) -> None:
-        if self.settled is None:
+        # sampled every few steps (20 ms at 500 Hz): slow tipping or sliding is what counts
+        if self.settled is None or sim.steps % sim.limits.check_every:
             return
-        moves = {name: sim.position(name) - self.settled[name] for name in self.names}
-        for name, move in moves.items():
-            self.worst[name] = max(self.worst[name], float(np.linalg.norm(move)))
-        mean = np.mean(list(moves.values()), axis=0)
-        self.craft_worst = max(self.craft_worst, float(np.linalg.norm(mean)))
+        moves = sim.positions(self.names) - self.settled
+        np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
+        self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
 
     def evaluate(self, sim: Simulation) -> Outcome:
-        worst_part = max(self.names, key=lambda name: self.worst[name])
+        worst_index = int(np.argmax(self.worst))
+        worst_part = self.names[worst_index]
         measurements: dict[str, Any] = {
             "force_n": self.force_n,
             "loaded_parts": self.loaded,
             "load_points_mm": {name: [round(v, 3) for v in top] for name, top in self.tops.items()},
-            "max_displacement_m": round(self.worst[worst_part], 5),
+            "max_displacement_m": round(float(self.worst[worst_index]), 5),
             "craft_displacement_m": round(self.craft_worst, 5),
-            "displacement_m": {name: round(value, 5) for name, value in self.worst.items()},
+            "displacement_m": {
+                name: round(float(value), 5)
+                for name, value in zip(self.names, self.worst, strict=True)
+            },
         }
-        moved = self.worst[worst_part]
+        moved = float(self.worst[worst_index])
         if moved >= self.max_displacement_m or self.craft_worst >= self.max_displacement_m:
             return Outcome(
                 success=False,
