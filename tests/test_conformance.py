@@ -152,6 +152,23 @@ def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> No
         assert failure.message
 
 
+@pytest.mark.parametrize("name", entries(p2c.function_tests))
+def test_function_test_is_complete_and_passes_its_templates(name: str) -> None:
+    from prompt2craft.physics.simulation import FunctionTest, run_function_test
+    from prompt2craft.registry import split_version
+
+    test = p2c.function_tests.get(name)
+    assert isinstance(test, FunctionTest)
+    base = split_version(name)[0]
+    for category in p2c.categories.names():
+        if p2c.get_category(category).function == base:
+            result = run_function_test(name, place(p2c.get_category(category).template).assembly)
+            assert result.success, (category, result.report)
+            assert result.report.stage == "physics"
+    if p2c.function_tests.entry(name).source == "builtin":  # its codes are documented
+        assert f"`physics.{base}." in FAILURE_DOCS
+
+
 @pytest.mark.parametrize("name", entries(p2c.categories))
 def test_category_is_complete(name: str) -> None:
     category = p2c.get_category(name)

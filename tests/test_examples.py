@@ -49,6 +49,15 @@ def test_custom_validator_rejects_long_parts_and_is_removed_after(
     assert "lab.print_bed.v1" not in p2c.validators
 
 
+def test_custom_function_test_example_passes_and_is_registered() -> None:
+    try:
+        report = load("custom_function_test").main()
+        assert report.ok and report.measurements["moved_m"] < 0.005
+        assert "lab.edge_load.v1" in p2c.function_tests
+    finally:
+        p2c.function_tests.unregister("lab.edge_load.v1")
+
+
 def test_exported_plan_schema_is_current() -> None:
     """docs/plan-schema.json is what `prompt2craft schema` prints; regenerate it if this fails."""
     shipped = json.loads((EXAMPLES.parent / "docs" / "plan-schema.json").read_text())
