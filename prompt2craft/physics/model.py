@@ -177,7 +177,8 @@ class CraftModel:
         return max([0.0, *depths])
 
 
-def _group_center_mm(parts: Sequence[PosedPart]) -> np.ndarray:
+def group_center_mm(parts: Sequence[PosedPart]) -> np.ndarray:
+    """The bounding-box centre (mm) of a group of parts: where its body sits."""
     low = np.min([part.min_mm for part in parts], axis=0)
     high = np.max([part.max_mm for part in parts], axis=0)
     return (low + high) / 2.0
@@ -392,7 +393,7 @@ def build_model(
     body_of_part: dict[str, str] = {}
     for group in groups:
         parts = [assembly.part(name) for name in group]
-        center_mm = _group_center_mm(parts)
+        center_mm = group_center_mm(parts)
         body_name = f"body:{group[0]}"
         body = spec.worldbody.add_body(name=body_name, pos=(center_mm * scale).tolist())
         body.add_freejoint()

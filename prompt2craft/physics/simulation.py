@@ -125,7 +125,6 @@ class Simulation:
     _grounded: dict[str, bool] = field(default_factory=dict)
     _offsets: dict[str, np.ndarray] = field(default_factory=dict)
     _pairs: list[tuple[str, str]] = field(default_factory=list)
-    _geom_part: dict[int, str] = field(default_factory=dict)
     _part_of_geom: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     _part_names: list[str] = field(default_factory=list)
     _ungrounded: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
@@ -135,15 +134,13 @@ class Simulation:
     def __post_init__(self) -> None:
         import mujoco
 
-        for part, geoms in self.craft.part_geoms.items():
-            for geom in geoms:
-                self._geom_part[geom] = part
+        from prompt2craft.physics.model import group_center_mm
+
         assembly = self.craft.assembly
         for group in self.craft.groups:  # a body sits at its group's bounding-box centre
-            low = np.min([assembly.part(name).min_mm for name in group], axis=0)
-            high = np.max([assembly.part(name).max_mm for name in group], axis=0)
+            center = group_center_mm([assembly.part(name) for name in group])
             for name in group:
-                offset_mm = np.array(assembly.part(name).center_mm) - (low + high) / 2
+                offset_mm = np.array(assembly.part(name).center_mm) - center
                 self._offsets[name] = np.array([self.craft.to_m(v) for v in offset_mm])
         floor = self.craft.floor_geom_id
         ground_m = self.craft.to_m(self.limits.ground_mm)
@@ -371,12 +368,15 @@ class Simulation:
             return
         active = self.data.contact.exclude[: self.data.ncon] == 0
         touching = {
-            frozenset((self._geom_part.get(int(a)), self._geom_part.get(int(b))))
-            for a, b in self.data.contact.geom[: self.data.ncon][active]
+            frozenset(self._part_of_geom[pair].tolist())
+            for pair in self.data.contact.geom[: self.data.ncon][active]
         }
         limit = self.craft.to_m(self.limits.separation_mm)
         for first, second in self._pairs:
-            if frozenset((first, second)) in touching:
+            if (
+                frozenset((self._part_names.index(first), self._part_names.index(second)))
+                in touching
+            ):
                 continue
             distance = min(
                 mujoco.mj_geomDistance(self.model, self.data, a, b, limit * 1.01, None)
