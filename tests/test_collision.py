@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 import pytest
+from parts import Vec, box, rod
 
 from prompt2craft.assembly import Assembly, HoleCut, PosedPart
 from prompt2craft.category import get_category
@@ -20,28 +21,7 @@ from prompt2craft.reports import StageReport
 from prompt2craft.scene import default_scene
 from prompt2craft.validation import ValidationContext
 
-Vec = tuple[float, float, float]
 SQRT2 = math.sqrt(2)
-
-
-def box(
-    name: str, center: Vec, size: Vec = (20, 20, 20), holes: tuple[HoleCut, ...] = ()
-) -> PosedPart:
-    return PosedPart(
-        name=name, object_name="block", shape="cuboid", center_mm=center, extents_mm=size,
-        holes=holes,
-    )  # fmt: skip
-
-
-def rod(
-    name: str, center: Vec, diameter: float, length: float, axis: int, **extra: Any
-) -> PosedPart:
-    extents = [diameter, diameter, diameter]
-    extents[axis] = length
-    return PosedPart(
-        name=name, object_name="rod", shape="cylinder", center_mm=center,
-        extents_mm=(extents[0], extents[1], extents[2]), axis=axis, **extra,
-    )  # fmt: skip
 
 
 def hole(

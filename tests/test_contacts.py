@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from parts import Vec, box, rod
 
 from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
 from prompt2craft.category import get_category
@@ -16,27 +17,11 @@ from prompt2craft.reports import StageReport
 from prompt2craft.scene import default_scene
 from prompt2craft.validation import ValidationContext
 
-Vec = tuple[float, float, float]
-
-
-def box(
-    name: str, center: Vec, size: Vec = (20, 20, 20), holes: tuple[HoleCut, ...] = ()
-) -> PosedPart:
-    return PosedPart(
-        name=name, object_name="block", shape="cuboid", center_mm=center, extents_mm=size,
-        holes=holes,
-    )  # fmt: skip
-
 
 def pin(
     name: str, center: Vec, axis: int = 2, diameter: float = 10, length: float = 40
 ) -> PosedPart:
-    extents = [diameter, diameter, diameter]
-    extents[axis] = length
-    return PosedPart(
-        name=name, object_name="rod", shape="cylinder", center_mm=center,
-        extents_mm=(extents[0], extents[1], extents[2]), axis=axis,
-    )  # fmt: skip
+    return rod(name, center, diameter, length, axis)
 
 
 def surface(part: str, to_part: str, face: Face) -> AssemblyConnection:

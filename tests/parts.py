@@ -1,0 +1,31 @@
+"""Hand-made posed parts for the position and physics tests (world frame, mm)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from prompt2craft.assembly import HoleCut, PosedPart
+
+Vec = tuple[float, float, float]
+
+
+def box(
+    name: str, center: Vec, size: Vec = (20, 20, 20), holes: tuple[HoleCut, ...] = ()
+) -> PosedPart:
+    """A cuboid part."""
+    return PosedPart(
+        name=name, object_name="block", shape="cuboid", center_mm=center, extents_mm=size,
+        holes=holes,
+    )  # fmt: skip
+
+
+def rod(
+    name: str, center: Vec, diameter: float, length: float, axis: int, **extra: Any
+) -> PosedPart:
+    """A cylinder part along ``axis`` (0 = X, 1 = Y, 2 = Z)."""
+    extents = [diameter, diameter, diameter]
+    extents[axis] = length
+    return PosedPart(
+        name=name, object_name="rod", shape="cylinder", center_mm=center,
+        extents_mm=(extents[0], extents[1], extents[2]), axis=axis, **extra,
+    )  # fmt: skip
