@@ -242,6 +242,9 @@ def _validation_text(state: Validation) -> str:
         lines.append(
             f"ok: {count} parts, valid against scene '{state.scene.name}' (stages: {stages})"
         )
+        physics = next((r for r in state.reports if r.stage == "physics"), None)
+        if physics is not None:
+            lines.append(f"  physics: {json.dumps(physics.measurements, default=str)}")
     else:
         failed = next(report for report in state.reports if not report.ok)
         lines.append(

@@ -516,7 +516,7 @@ def run_function_test(
         measurements = dict(outcome.measurements)
     except _Stop as stop:
         failures, measurements = (stop.failure,), {}
-    measurements.update(simulated_s=round(sim.time_s, 6), steps=sim.steps)
+    measurements.update(test=name, simulated_s=round(sim.time_s, 6), steps=sim.steps)
     wall = time.perf_counter() - start
     report = StageReport(
         stage="physics", failures=failures, measurements=measurements, duration_s=wall
