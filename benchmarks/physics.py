@@ -5,8 +5,9 @@ Baselines, measured in the same run:
   pegs and drivers) for the same number of steps, nothing applied: the craft stands still, so
   MuJoCo itself does less work than under the test's pushes;
 - ``steps``: the time spent inside ``mj_step`` during our own run (same trajectory).
-``overhead`` = our loop / bare; ``own`` = our loop / steps: the cost of the test's hooks and the
-shared failure checks on the same motion. Model building is reported separately.
+``loop`` is the test's run (its hooks and every step, ``FunctionResult.loop_s``); ``overhead`` =
+loop / bare and ``own`` = loop / steps: the cost of the hooks and the shared failure checks.
+Model building (``build``) and the rest of a run (``run`` = the whole call) are shown apart.
 
 Run: python benchmarks/physics.py [--repeat N]
 """
@@ -24,23 +25,21 @@ from prompt2craft.physics.model import build_model
 from prompt2craft.physics.simulation import Simulation, run_function_test
 
 
-def bare_loop_s(category: str, steps: int) -> tuple[float, float]:
-    """(build s, bare loop s) for the function test's own model and ``steps`` steps."""
+def bare_loop_s(category: str, steps: int) -> float:
+    """Seconds of a bare loop of ``steps`` steps over the function test's own model."""
     import copy
 
     import mujoco
 
     test = copy.copy(p2c.function_tests.get(p2c.get_category(category).function))
     assembly = p2c.place(p2c.get_category(category).template).assembly
-    start = time.perf_counter()
     craft = build_model(assembly, customize=test.customize)
-    built = time.perf_counter() - start
     data = craft.make_data()
     Simulation(craft, data)  # same initial state as a real run
     start = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(craft.model, data)
-    return built, time.perf_counter() - start
+    return time.perf_counter() - start
 
 
 @contextlib.contextmanager
@@ -77,17 +76,19 @@ def main() -> None:
         category = p2c.get_category(name)
         assembly = p2c.place(category.template).assembly
         free = len(assembly.groups(fixed_only=True)) > 1
-        runs, builds, bares, inside = [], [], [], []
+        runs, builds, loops, bares, inside = [], [], [], [], []
         for _ in range(args.repeat):
-            with timed_steps() as spent:
-                result = run_function_test(category.function, assembly)
+            result = run_function_test(category.function, assembly)
+            with timed_steps() as spent:  # a second run: the wrapper would slow the first
+                run_function_test(category.function, assembly)
             runs.append(result.wall_s)
+            builds.append(result.build_s)
+            loops.append(result.loop_s)
             inside.append(spent[0])
-            built, bare = bare_loop_s(name, result.measurements["steps"])
-            builds.append(built)
-            bares.append(bare)
-        run, build, bare, steps = (statistics.median(v) for v in (runs, builds, bares, inside))
-        loop = run - build
+            bares.append(bare_loop_s(name, result.measurements["steps"]))
+        run, build, loop, bare, steps = (
+            statistics.median(v) for v in (runs, builds, loops, bares, inside)
+        )
         print(
             f"{name:<11} {category.function:<8} {'yes' if free else 'no':>4} "
             f"{result.measurements['steps']:>5} {run:>6.3f} {build:>6.3f} {loop:>6.3f} "

@@ -94,7 +94,9 @@ class FunctionResult(BaseModel):
         report: The physics stage report (a failure with its code and message when not
             successful; the measurements either way).
         simulated_s: Simulated time (s).
-        wall_s: Wall time of the run (s).
+        wall_s: Wall time of the run (s), model building included.
+        build_s: Wall time of building and compiling the model (s).
+        loop_s: Wall time of the test's run: its hooks and every step (s).
     """
 
     model_config = ConfigDict(frozen=True)
@@ -104,6 +106,8 @@ class FunctionResult(BaseModel):
     report: StageReport
     simulated_s: float
     wall_s: float
+    build_s: float = 0.0
+    loop_s: float = 0.0
 
     @property
     def measurements(self) -> dict[str, Any]:
@@ -129,6 +133,7 @@ class Simulation:
     _part_names: list[str] = field(default_factory=list)
     _ungrounded: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     _held: list[tuple[str, np.ndarray, np.ndarray | None]] = field(default_factory=list)
+    _body_ids: dict[str, int] = field(default_factory=dict)
     _pushed: bool = False
 
     def __post_init__(self) -> None:
@@ -179,7 +184,10 @@ class Simulation:
 
     def body_id(self, part: str) -> int:
         """The MuJoCo body id of the rigid body that holds ``part``."""
-        return self.craft.body_id(part)
+        body = self._body_ids.get(part)
+        if body is None:
+            body = self._body_ids[part] = self.craft.body_id(part)
+        return body
 
     def position(self, part: str) -> np.ndarray:
         """World position (m) of the centre of ``part``'s bounding box, as it moves."""
@@ -301,7 +309,7 @@ class Simulation:
     def _check_stable(self) -> None:
         import mujoco
 
-        warnings = self.data.warning
+        counts = self.data.warning.number
         bad = [
             name
             for name, kind in (
@@ -309,7 +317,7 @@ class Simulation:
                 ("position", mujoco.mjtWarning.mjWARN_BADQPOS),
                 ("velocity", mujoco.mjtWarning.mjWARN_BADQVEL),
             )
-            if warnings[int(kind)].number > 0
+            if counts[int(kind)] > 0
         ]
         speed = float(np.max(np.abs(self.data.qvel))) if self.model.nv else 0.0
         if bad or not np.all(np.isfinite(self.data.qpos)) or speed > self.limits.max_speed_m_s:
@@ -510,19 +518,27 @@ def run_function_test(
     craft = build_model(assembly, settings, customize=test.customize)
     sim = Simulation(craft, craft.make_data(), limits or FailureLimits())
     rng = np.random.default_rng(seed)
+    loop_start = time.perf_counter()
     try:
         outcome = test.run(sim, rng)
         failures = () if outcome.success else (_outcome_failure(outcome, name),)
         measurements = dict(outcome.measurements)
     except _Stop as stop:
         failures, measurements = (stop.failure,), {}
+    loop = time.perf_counter() - loop_start
     measurements.update(test=name, simulated_s=round(sim.time_s, 6), steps=sim.steps)
     wall = time.perf_counter() - start
     report = StageReport(
         stage="physics", failures=failures, measurements=measurements, duration_s=wall
     )
     return FunctionResult(
-        test=name, success=not failures, report=report, simulated_s=sim.time_s, wall_s=wall
+        test=name,
+        success=not failures,
+        report=report,
+        simulated_s=sim.time_s,
+        wall_s=wall,
+        build_s=craft.build_s,
+        loop_s=loop,
     )
 
 
