@@ -506,7 +506,7 @@ def run_function_test(
         limits: Thresholds of the shared failure conditions.
         seed: Seed of the random state passed to the test (same seed, same verdict).
     """
-    from prompt2craft.physics.model import build_model
+    from prompt2craft.physics.model import CraftModelError, build_model
     from prompt2craft.registry import function_tests
 
     name = test if isinstance(test, str) else test.name
@@ -515,7 +515,20 @@ def run_function_test(
         name, test = entry.name, entry.obj
     test = copy.copy(test)  # a run keeps its state on its own copy: registered tests stay clean
     start = time.perf_counter()
-    craft = build_model(assembly, settings, customize=test.customize)
+    try:
+        craft = build_model(assembly, settings, customize=test.customize)
+    except CraftModelError as error:  # e.g. holes the convex decomposition does not support
+        failure = Failure(
+            code="physics.model_error",
+            message=(
+                f"The craft cannot be simulated: {error}. Holes are supported in cuboids (any "
+                f"number, not overlapping) and along a cylinder's own axis (one per cylinder)."
+            ),
+            details={"error": str(error)},
+        )
+        wall = time.perf_counter() - start
+        report = StageReport(stage="physics", failures=(failure,), duration_s=wall)
+        return FunctionResult(test=name, success=False, report=report, simulated_s=0.0, wall_s=wall)
     sim = Simulation(craft, craft.make_data(), limits or FailureLimits())
     rng = np.random.default_rng(seed)
     loop_start = time.perf_counter()
