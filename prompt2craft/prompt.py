@@ -51,8 +51,10 @@ STAGE_WORDS = {
 
 FUNCTION_DESCRIPTIONS = {
     "hit": (
-        "The craft is moved down onto a peg held above a hole; the parts with exec_function "
-        "true must hit the peg and drive it into the hole."
+        "The craft is driven straight down onto a peg that stands in a hole under the bottom face "
+        "of the part with exec_function true; that part must be the first to strike the peg "
+        "(its bottom face needs room with nothing below it, like a hammer head reaching past "
+        "its handle) and drive the peg into the hole."
     ),
     "support": (
         "A downward force is pushed continuously on the top surfaces of the parts with "
