@@ -20,9 +20,10 @@ import importlib
 import json
 import statistics
 import sys
-import time
 from collections.abc import Callable
 from typing import Any
+
+from timing import median_ms
 
 import prompt2craft as p2c
 from prompt2craft.assembly import Assembly, PosedPart
@@ -37,16 +38,6 @@ from prompt2craft.validation import ValidationContext
 TOLERANCE_MM = 0.05
 TARGET_MS = {False: 5.0, True: 20.0}
 """Collision-check target per 10-part craft, without and with holes (ms)."""
-
-
-def median_ms(function: Callable[[], object], repeat: int) -> float:
-    """Median wall time of ``function()`` over ``repeat`` calls (ms)."""
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1000
 
 
 def _variant(category: str, change: Callable[[dict[str, dict[str, Any]]], None]) -> CraftPlan:

@@ -11,21 +11,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
-from collections.abc import Callable
+
+from timing import median_ms
 
 import prompt2craft as p2c
 from prompt2craft.plan.models import CraftPlan
-
-
-def median_ms(function: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1000
 
 
 def main() -> None:
