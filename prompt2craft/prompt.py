@@ -285,7 +285,8 @@ class Prompt:
             ConfigurationError: the report has no failure.
         """
         if isinstance(report, StageReport):
-            failures, stages, feedback = report.failures, [report.stage], report.feedback()
+            stages: list[str] = [report.stage]
+            failures, feedback = report.failures, report.feedback()
         else:
             failures = tuple(report)
             stages = list(dict.fromkeys(failure.stage for failure in failures))

@@ -172,7 +172,7 @@ class Scene(BaseModel):
 
     def to_records(self) -> list[dict[str, Any]]:
         """One flat dict per object (name, shape, dims in mm), for tables."""
-        records = []
+        records: list[dict[str, Any]] = []
         for obj in self.objects:
             if isinstance(obj, CuboidObject):
                 x, y, z = obj.size_mm
@@ -231,7 +231,8 @@ def parse_scene(
         return Scene.model_validate(data)
     except ValidationError as error:
         lines = _object_lines(text)
-        objects = data.get("objects") if isinstance(data.get("objects"), list) else []
+        raw_objects = data.get("objects")
+        objects: list[Any] = raw_objects if isinstance(raw_objects, list) else []
         problems = []
         for item in error.errors():
             loc = item["loc"]

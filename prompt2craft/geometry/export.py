@@ -186,11 +186,11 @@ def load_exported(
     if not source.is_file():
         raise ConfigurationError(f"no file at {source}; export it first with export_assembly")
     if fmt == "stl":
-        return {"exterior": trimesh.load(source, file_type="stl", force="mesh")}
+        return {"exterior": trimesh.load(source, file_type="stl", force="mesh")}  # type: ignore[dict-item]
     options: dict[str, Any] = {"process": False}
     if fmt == "obj":
         options.update(split_objects=True, group_material=False, maintain_order=True)
-    scene = trimesh.load(source, file_type=fmt, force="scene", **options)
+    scene: Any = trimesh.load(source, file_type=fmt, force="scene", **options)
     meshes: dict[str, trimesh.Trimesh] = {}
     for node in scene.graph.nodes_geometry:
         transform, geometry = scene.graph[node]
@@ -291,7 +291,7 @@ def _stl_bytes(assembly: Assembly, kernel: str | GeometryKernel, units: Units) -
 
     mesh = get_kernel(kernel).exterior_mesh(assembly).copy()
     mesh.apply_transform(file_transform("stl", units))
-    return bytes(mesh.export(file_type="stl"))
+    return bytes(mesh.export(file_type="stl"))  # type: ignore[arg-type]
 
 
 def _srgb_to_linear(channel: int) -> float:

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from prompt2craft.assembly import HoleCut, PosedPart
+from prompt2craft.assembly import HoleCut, PosedPart, Vec3
 from prompt2craft.physics.simulation import FunctionTest, Outcome, Simulation
 from prompt2craft.plan.models import Face
 from prompt2craft.registry import function_tests
@@ -251,11 +251,9 @@ def _strike_point(part: PosedPart, parts: tuple[PosedPart, ...]) -> tuple[float,
     return best
 
 
-def _box(hole: HoleCut) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    extents = hole.extents_mm
-    low = tuple(hole.center_mm[i] - extents[i] / 2 for i in range(3))
-    high = tuple(hole.center_mm[i] + extents[i] / 2 for i in range(3))
-    return low, high
+def _box(hole: HoleCut) -> tuple[Vec3, Vec3]:
+    (x, y, z), (ex, ey, ez) = hole.center_mm, hole.extents_mm
+    return (x - ex / 2, y - ey / 2, z - ez / 2), (x + ex / 2, y + ey / 2, z + ez / 2)
 
 
 def _distance(x: float, y: float, low: Any, high: Any) -> float:

@@ -509,14 +509,15 @@ def run_function_test(
     from prompt2craft.physics.model import CraftModelError, build_model
     from prompt2craft.registry import function_tests
 
-    name = test if isinstance(test, str) else test.name
     if isinstance(test, str):
         entry = function_tests.entry(test)
-        name, test = entry.name, entry.obj
-    test = copy.copy(test)  # a run keeps its state on its own copy: registered tests stay clean
+        name, chosen = entry.name, entry.obj
+    else:
+        name, chosen = test.name, test
+    runner: FunctionTest = copy.copy(chosen)  # a run keeps its state on its own copy
     start = time.perf_counter()
     try:
-        craft = build_model(assembly, settings, customize=test.customize)
+        craft = build_model(assembly, settings, customize=runner.customize)
     except CraftModelError as error:  # e.g. holes the convex decomposition does not support
         failure = Failure(
             code="physics.model_error",
@@ -533,7 +534,7 @@ def run_function_test(
     rng = np.random.default_rng(seed)
     loop_start = time.perf_counter()
     try:
-        outcome = test.run(sim, rng)
+        outcome = runner.run(sim, rng)
         failures = () if outcome.success else (_outcome_failure(outcome, name),)
         measurements = dict(outcome.measurements)
     except _Stop as stop:
