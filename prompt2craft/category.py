@@ -120,7 +120,7 @@ def get_category(name: str) -> Category:
 
 
 def _register_builtins() -> None:
-    folder = resources.files("prompt2craft").joinpath("data", "templates")
+    folder = resources.files("prompt2craft") / "data" / "templates"
     for item in sorted(folder.iterdir(), key=lambda entry: entry.name):
         if item.name.endswith(".json"):
             category = parse_category(

@@ -81,7 +81,7 @@ _TEMPLATE_FILES = {name: f"{name}.txt" for name in PLACEHOLDERS}
 @cache
 def _resource(name: str) -> str:
     """A packaged text from ``prompt2craft/data/prompts`` (without its final newline)."""
-    text = resources.files("prompt2craft").joinpath("data", "prompts", name).read_text("utf-8")
+    text = (resources.files("prompt2craft") / "data" / "prompts" / name).read_text("utf-8")
     return text.rstrip("\n")
 
 

@@ -275,7 +275,5 @@ def _object_lines(text: str) -> list[int]:
 @lru_cache(maxsize=1)
 def default_scene() -> Scene:
     """The packaged default scene: 41 object types, 10-250 mm (cached; scenes are immutable)."""
-    text = (
-        resources.files("prompt2craft").joinpath("data", DEFAULT_SCENE_RESOURCE).read_text("utf-8")
-    )
+    text = (resources.files("prompt2craft") / "data" / DEFAULT_SCENE_RESOURCE).read_text("utf-8")
     return parse_scene(text, source=f"prompt2craft/data/{DEFAULT_SCENE_RESOURCE}")
