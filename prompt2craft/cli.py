@@ -447,7 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description=(
             "Turn an image of an object into a craft of cuboids and cylinders: plan crafts with "
-            "an LLM backend, validate plans and LLM answers, inspect categories, scenes, prompts "
+            "an LLM backend, validate plans and LLM answers (format, placement and collisions, "
+            "physics), simulate, render and export crafts, inspect categories, scenes, prompts "
             "and the plan schema."
         ),
         epilog=(
@@ -460,7 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = commands.add_parser(
         "plan",
-        help="plan a craft for a category with an LLM backend (default: offline) and validate it",
+        help="plan a craft for a category with an LLM backend (default: offline) and test it",
         description=(
             "Build the prompt for a category (and image), ask an LLM backend for a plan and run "
             "every stage on its answer: format, position (placement, collisions), and the "
