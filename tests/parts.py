@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from prompt2craft.assembly import HoleCut, PosedPart
+from prompt2craft.assembly import Assembly, HoleCut, PosedPart
+from prompt2craft.category import get_category
+from prompt2craft.scene import default_scene
+from prompt2craft.validation import ValidationContext
 
 Vec = tuple[float, float, float]
 
@@ -29,3 +32,15 @@ def rod(
         name=name, object_name="rod", shape="cylinder", center_mm=center,
         extents_mm=(extents[0], extents[1], extents[2]), axis=axis, **extra,
     )  # fmt: skip
+
+
+def position_context(
+    assembly: Assembly, options: dict[str, Any] | None = None
+) -> ValidationContext:
+    """A position-stage context for a hand-made assembly (the plan is unused by those checks)."""
+    return ValidationContext(
+        plan=get_category("hammer").template,
+        scene=default_scene(),
+        assembly=assembly,
+        options=options or {},
+    )

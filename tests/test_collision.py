@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 import pytest
-from parts import Vec, box, rod
+from parts import Vec, box, position_context, rod
 
 from prompt2craft.assembly import Assembly, HoleCut, PosedPart
 from prompt2craft.category import get_category
@@ -38,10 +38,7 @@ def hole(
 def check(parts: list[PosedPart] | Assembly, tolerance: float | None = None) -> StageReport:
     assembly = parts if isinstance(parts, Assembly) else Assembly(parts=tuple(parts))
     options = {} if tolerance is None else {"collision": {"tolerance_mm": tolerance}}
-    context = ValidationContext(
-        plan=get_category("hammer").template, scene=default_scene(), assembly=assembly,
-        options=options,
-    )  # fmt: skip
+    context = position_context(assembly, options)
     report = CollisionCheck().check(context)
     assert report.stage == "position"
     assert not report.warnings, report.warnings

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from parts import box, position_context
 
 import prompt2craft as p2c
 from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
@@ -80,15 +81,6 @@ def _broken_format_context() -> ValidationContext:
     return ValidationContext(plan=plan, scene=p2c.default_scene())
 
 
-def _box(
-    name: str, center: tuple[float, float, float], size: float = 20.0, **extra: Any
-) -> PosedPart:
-    return PosedPart(
-        name=name, object_name="block_30x30x30", shape="cuboid", center_mm=center,
-        extents_mm=(size, size, size), **extra,
-    )  # fmt: skip
-
-
 def _broken_position_context() -> ValidationContext:
     """An assembly broken in every way the position validators can see: overlapping parts, a
     declared contact with a gap, a part outside its hole, and a part connected to nothing."""
@@ -101,12 +93,12 @@ def _broken_position_context() -> ValidationContext:
         extents_mm=(10, 10, 40), axis=2,
     )  # fmt: skip
     parts = (
-        _box("A_1", (0, 0, 10)),
-        _box("B_1", (10, 0, 10)),  # overlaps A_1 by 10 mm
-        _box("C_1", (0, 40, 10)),  # declared on A_1's left face, but 20 mm away
-        _box("Host_1", (100, 0, 10), holes=(hole,)),
+        box("A_1", (0, 0, 10)),
+        box("B_1", (10, 0, 10)),  # overlaps A_1 by 10 mm
+        box("C_1", (0, 40, 10)),  # declared on A_1's left face, but 20 mm away
+        box("Host_1", (100, 0, 10), holes=(hole,)),
         pin,  # 30 mm beside its hole
-        _box("Alone_1", (0, -200, 10)),
+        box("Alone_1", (0, -200, 10)),
     )
     surface = {"contact_type": p2c.ContactType.SURFACE, "fixed": True}
     connections = (
@@ -119,8 +111,7 @@ def _broken_position_context() -> ValidationContext:
         ),
     )  # fmt: skip
     assembly = Assembly(parts=parts, connections=connections)
-    plan = p2c.get_category("hammer").template  # position validators read the assembly
-    return ValidationContext(plan=plan, scene=p2c.default_scene(), assembly=assembly)
+    return position_context(assembly)
 
 
 @pytest.mark.parametrize("name", entries(p2c.validators))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from parts import Vec, box, rod
+from parts import Vec, box, position_context, rod
 
 from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
 from prompt2craft.category import get_category
@@ -54,10 +54,7 @@ def check(
     else:
         assembly = Assembly(parts=tuple(parts), connections=connections)
     options = {} if tolerance is None else {"contacts": {"tolerance_mm": tolerance}}
-    context = ValidationContext(
-        plan=get_category("hammer").template, scene=default_scene(), assembly=assembly,
-        options=options,
-    )  # fmt: skip
+    context = position_context(assembly, options)
     report = ContactsCheck().check(context)
     assert report.stage == "position"
     assert not report.warnings, report.warnings
