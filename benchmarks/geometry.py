@@ -117,7 +117,7 @@ def main() -> int:
     collision, contacts = CollisionCheck(), ContactsCheck()
     try:
         importlib.import_module("prompt2craft.position.connectivity")
-        connectivity = p2c.validators.get("connectivity")
+        connectivity = p2c.validators.build("connectivity")
     except (ImportError, LookupError):
         connectivity = None
 

@@ -30,9 +30,11 @@ class NoLongerThan200mm(p2c.Validator):
 
 
 def main() -> p2c.PlanResult:
-    p2c.validators.register("lab.print_bed.v1", NoLongerThan200mm())
+    p2c.validators.register("lab.print_bed.v1", NoLongerThan200mm)
     try:
-        result = p2c.parse_plan(p2c.get_category("bus").template_json())
+        # Registering makes the validator known; naming it makes it run.
+        checks = [*p2c.DEFAULT_VALIDATORS["format"], "lab.print_bed.v1"]
+        result = p2c.parse_plan(p2c.get_category("bus").template_json(), validators=checks)
     finally:
         p2c.validators.unregister("lab.print_bed.v1")
     print(result.report)

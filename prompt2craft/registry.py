@@ -1,15 +1,21 @@
 """The extension points: one generic ``Registry`` and its instances (backends, validators, …).
 
-Names are lowercase and versioned (``rolling.v1``); ``get("rolling")`` returns the latest version.
-Built-in components are registered when a registry is first used (their modules are light);
-third-party packages register through the entry-point group ``prompt2craft.<kind>``, read lazily
-on the first lookup miss or listing.
+Names are lowercase and versioned (``rolling.v1``); ``get("rolling")`` returns the latest version
+(``-`` is read as ``_``, so ``feedback-presim`` finds ``feedback_presim.v1``). Entries are
+factories (a class or a function) whose keyword parameters are the component's options;
+``build(spec)`` makes a component from a name, a spec ``{"type": name, **options}`` or a live
+object, and ``to_config(component)`` gives the spec back. Built-in components are registered when
+a registry is first used (their modules are light); third-party packages register through the
+entry-point group ``prompt2craft.<kind>``, read lazily on the first lookup miss or listing.
 """
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import html
 import importlib
+import inspect
 import re
 import threading
 import warnings
@@ -19,8 +25,10 @@ from importlib import metadata
 from typing import Any, Generic, TypeVar
 
 from prompt2craft.errors import (
+    ConfigurationError,
     DuplicateRegistrationError,
     PluginLoadError,
+    Prompt2CraftError,
     RegistryError,
     UnknownComponentError,
 )
@@ -86,7 +94,8 @@ class Registry(Generic[T]):
         builtin_modules: Modules that register the built-in components; imported on first use.
         versioned: Names must end in ``.vN`` (True for code components; categories are plain).
         check: Called with ``(name, obj)`` at registration; raises to refuse a malformed component
-            (checked when registered, not when first called).
+            (checked when registered, not when first called). It may return a replacement
+            factory to store (e.g. a plain function test wrapped as a ``FunctionTest`` class).
 
     Example:
         >>> @function_tests.register("tips_over.v1")      # doctest: +SKIP
@@ -133,19 +142,25 @@ class Registry(Generic[T]):
 
             return decorator
         self._validate_name(name)
-        if self._check is not None:
-            try:
-                self._check(name, obj)
-            except RegistryError:
-                raise
-            except Exception as error:
-                raise RegistryError(
-                    f"cannot register {name!r} as one of the {self.kind}: {error}"
-                ) from error
+        factory = self._checked(name, obj)
         origin = origin or origin_of(obj)
         source = "builtin" if origin.startswith(("prompt2craft.", "prompt2craft/")) else "user"
-        self._add(Entry(name, obj, origin, source), override=override)
+        self._add(Entry(name, factory, origin, source), override=override)
         return obj
+
+    def _checked(self, name: str, obj: Any) -> Any:
+        """``obj`` as passed by ``check`` (or its replacement factory)."""
+        if self._check is None:
+            return obj
+        try:
+            replacement = self._check(name, obj)
+        except RegistryError:
+            raise
+        except Exception as error:
+            raise RegistryError(
+                f"cannot register {name!r} as one of the {self.kind}: {error}"
+            ) from error
+        return obj if replacement is None else replacement
 
     def unregister(self, name: str) -> None:
         """Remove a component (raises ``UnknownComponentError`` if absent)."""
@@ -205,6 +220,9 @@ class Registry(Generic[T]):
             return found
 
     def _find(self, name: str) -> Entry[T] | None:
+        if not isinstance(name, str):
+            return None
+        name = name.strip().lower().replace("-", "_")
         if name in self._entries:
             return self._entries[name]
         versions = [e for e in self._entries.values() if e.base == name and e.version is not None]
@@ -221,6 +239,66 @@ class Registry(Generic[T]):
             f"{self.kind} has no {name!r}{plugin_hint}.{hint} Registered {self.kind}: {listing}. "
             f"Register one with prompt2craft.{self.kind}.register(name, obj)."
         )
+
+    # ------------------------------------------------------------------ building
+
+    def build(self, spec: Any, **options: Any) -> Any:
+        """Make a component from a name, a spec dict or a live object.
+
+        Args:
+            spec: A registered name (``"collision"`` or ``"collision.v1"``), a spec
+                ``{"type": name, **options}``, or an already-built object (returned as it is).
+            **options: Options merged over the spec's (keyword parameters of the factory).
+
+        Returns:
+            The component; ``to_config(component)`` gives ``{"type": "<name>.vN", **options}``
+            back (the exact version, so a saved config keeps its meaning).
+
+        Raises:
+            UnknownComponentError: the name is not registered (with close matches).
+            ConfigurationError: an option the factory does not take (the message lists the
+                accepted ones), a missing required option, or a bad value.
+        """
+        if isinstance(spec, dict):
+            if "type" not in spec or not isinstance(spec["type"], str):
+                raise ConfigurationError(
+                    f"a {self.kind} spec needs a 'type' naming a registered component, e.g. "
+                    f"{{'type': {self._example()!r}}}; got {_short(spec)}"
+                )
+            options = {**{k: v for k, v in spec.items() if k != "type"}, **options}
+            spec = spec["type"]
+        if isinstance(spec, type):
+            raise ConfigurationError(
+                f"{self.kind}: got the class {spec.__qualname__}, not a component; pass an "
+                f"instance, or register the class and give its name"
+            )
+        if not isinstance(spec, str):
+            if options:
+                raise ConfigurationError(
+                    f"{self.kind}: options {sorted(options)} cannot be applied to an already-built "
+                    f"{type(spec).__name__}; give a name or a spec dict instead"
+                )
+            return spec
+        entry = self.entry(spec)
+        options = copy.deepcopy(options)
+        _check_options(self.kind, entry, options)
+        try:
+            component = entry.obj(**options)
+        except (Prompt2CraftError, UnknownComponentError):
+            raise
+        except (TypeError, ValueError) as error:
+            raise ConfigurationError(
+                f"cannot build {self.kind} {entry.name!r} with options {_short(options)}: {error}"
+            ) from None
+        if getattr(type(component), "to_config", Component.to_config) is Component.to_config:
+            # Components with a to_config of their own (e.g. leaving an API key out) describe
+            # themselves; the others get the spec they were built from.
+            _attach_spec(component, {"type": entry.name, **copy.deepcopy(options)})
+        return component
+
+    def _example(self) -> str:
+        names = self.names()
+        return names[0] if names else "name.v1"
 
     def names(self) -> list[str]:
         """Every registered name, sorted (entry points included)."""
@@ -284,9 +362,7 @@ class Registry(Generic[T]):
                 continue
             try:
                 self._validate_name(point.name)
-                obj = point.load()
-                if self._check is not None:
-                    self._check(point.name, obj)
+                obj = self._checked(point.name, point.load())
             except Exception as error:  # a broken plugin must not break the library
                 self._plugin_errors[point.name] = f"{type(error).__name__}: {error}"
                 warnings.warn(
@@ -335,6 +411,97 @@ class Registry(Generic[T]):
         )
 
 
+SPEC_ATTRIBUTE = "_p2c_spec"
+"""Where ``Registry.build`` records the spec a component was built from."""
+
+
+def _attach_spec(component: Any, spec: dict[str, Any]) -> None:
+    # e.g. __slots__ or a builtin: to_config says so later
+    with contextlib.suppress(AttributeError, TypeError):
+        object.__setattr__(component, SPEC_ATTRIBUTE, spec)
+
+
+def to_config(component: Any) -> dict[str, Any]:
+    """The spec ``{"type": name, **options}`` that ``Registry.build`` makes ``component`` from.
+
+    A component's own ``to_config()`` method wins (e.g. a backend that must leave its API key
+    out); otherwise the spec recorded when it was built.
+
+    Raises:
+        ConfigurationError: the object was not built from a registry (a live object made by
+            hand), so no spec can describe it.
+    """
+    method = getattr(type(component), "to_config", None)
+    if callable(method):
+        return method(component)  # type: ignore[no-any-return]
+    spec = getattr(component, SPEC_ATTRIBUTE, None)
+    if isinstance(spec, dict):
+        return copy.deepcopy(spec)
+    raise ConfigurationError(
+        f"{type(component).__name__} object was not built from a registry, so it has no spec "
+        f"to write to a config: register its factory and give its name (e.g. "
+        f"registry.build({{'type': 'my_lab.thing.v1', ...}}))"
+    )
+
+
+class Component:
+    """Mixin of registered components: ``to_config()`` returns the spec they were built from."""
+
+    def to_config(self) -> dict[str, Any]:
+        """The spec ``{"type": name, **options}`` this component was built from."""
+        spec = getattr(self, SPEC_ATTRIBUTE, None)
+        if isinstance(spec, dict):
+            return copy.deepcopy(spec)
+        raise ConfigurationError(
+            f"this {type(self).__name__} was made by hand, not by a registry's build(), so it "
+            f"has no spec: build it from its registered name instead"
+        )
+
+
+def accepted_options(factory: Any) -> tuple[list[str], list[str], bool]:
+    """A factory's keyword options: (all names, required names, takes ``**kwargs``)."""
+    try:
+        signature = inspect.signature(factory)
+    except (TypeError, ValueError):  # builtins without a signature: accept anything
+        return [], [], True
+    names, required, var_keyword = [], [], False
+    for parameter in signature.parameters.values():
+        if parameter.kind is inspect.Parameter.VAR_KEYWORD:
+            var_keyword = True
+        elif parameter.kind in (
+            inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            inspect.Parameter.KEYWORD_ONLY,
+        ):
+            names.append(parameter.name)
+            if parameter.default is inspect.Parameter.empty:
+                required.append(parameter.name)
+    return names, required, var_keyword
+
+
+def _check_options(kind: str, entry: Entry[Any], options: dict[str, Any]) -> None:
+    names, required, var_keyword = accepted_options(entry.obj)
+    accepted = ", ".join(names) if names else "(none)"
+    unknown = [key for key in options if key not in names]
+    if unknown and not var_keyword:
+        hints = [did_you_mean(close_matches(key, names, key=str, cutoff=0.6)) for key in unknown]
+        raise ConfigurationError(
+            f"{kind} {entry.name!r} has no option {', '.join(map(repr, unknown))}."
+            f"{''.join(hints)} Accepted options: {accepted}."
+        )
+    missing = [key for key in required if key not in options]
+    if missing:
+        raise ConfigurationError(
+            f"{kind} {entry.name!r} needs the option(s) {', '.join(map(repr, missing))} "
+            f"(accepted options: {accepted}), e.g. {{'type': {entry.name!r}, "
+            f"{missing[0]!r}: ...}}"
+        )
+
+
+def _short(value: Any, limit: int = 120) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _check_llm_backend(name: str, obj: Any) -> None:
     if not callable(obj):
         raise RegistryError(
@@ -344,6 +511,12 @@ def _check_llm_backend(name: str, obj: Any) -> None:
 
 
 def _check_validator(name: str, obj: Any) -> None:
+    if not isinstance(obj, type):
+        raise RegistryError(
+            f"register the validator's class, not an instance: {name!r} is a "
+            f"{type(obj).__name__} object. The class's keyword __init__ parameters are its "
+            f"options (validators.build({{'type': {name!r}, ...}}))."
+        )
     stage = getattr(obj, "stage", None)
     if stage not in ("format", "position") or not callable(getattr(obj, "check", None)):
         raise RegistryError(
@@ -353,7 +526,9 @@ def _check_validator(name: str, obj: Any) -> None:
 
 
 llm_backends: Registry[Any] = Registry(
-    "llm_backends", builtin_modules=("prompt2craft.llm.offline",), check=_check_llm_backend
+    "llm_backends",
+    builtin_modules=("prompt2craft.llm.offline", "prompt2craft.llm.litellm_backend"),
+    check=_check_llm_backend,
 )
 """LLM backends: factories taking keyword options and returning an object with ``complete``."""
 
@@ -375,12 +550,12 @@ validators: Registry[Any] = Registry(
 """Validators: objects with ``stage`` (``format``/``position``) and ``check(context)``."""
 
 
-def _check_function_test(name: str, obj: Any) -> None:
-    if not callable(getattr(obj, "run", None)) or not callable(getattr(obj, "customize", None)):
-        raise RegistryError(
-            f"a function test is a prompt2craft.physics.simulation.FunctionTest instance (or a "
-            f"function registered with @function_test); {name!r} is {type(obj).__name__}"
-        )
+def _check_function_test(name: str, obj: Any) -> Any:
+    """A ``FunctionTest`` subclass is stored as it is; a plain function ``fn(sim, rng, **options)``
+    is wrapped as a ``FunctionTest`` class (see ``prompt2craft.physics.function_test``)."""
+    from prompt2craft.physics.function_test import as_test_factory
+
+    return as_test_factory(name, obj)
 
 
 function_tests: Registry[Any] = Registry(
@@ -394,6 +569,20 @@ function_tests: Registry[Any] = Registry(
 )
 """Physics function tests (``hit``, ``support``, ``rolling`` and users' own)."""
 
+
+def _check_strategy(name: str, obj: Any) -> None:
+    if not callable(obj):
+        raise RegistryError(
+            f"a strategy is a class or factory returning an object with next_prompt(history) -> "
+            f"Prompt | None; {name!r} is {type(obj).__name__}"
+        )
+
+
+strategies: Registry[Any] = Registry(
+    "strategies", builtin_modules=("prompt2craft.pipeline.strategies",), check=_check_strategy
+)
+"""Re-prompt strategies (the paper's ``none``, ``resample``, ``feedback_presim``, ``feedback``)."""
+
 categories: Registry[Any] = Registry(
     "categories", builtin_modules=("prompt2craft.category",), versioned=False
 )
@@ -404,5 +593,6 @@ ALL_REGISTRIES: tuple[Registry[Any], ...] = (
     geometry_kernels,
     validators,
     function_tests,
+    strategies,
     categories,
 )

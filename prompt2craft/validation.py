@@ -4,15 +4,26 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 from prompt2craft.assembly import Assembly
+from prompt2craft.errors import ConfigurationError
 from prompt2craft.plan.models import CraftPlan
+from prompt2craft.registry import Component
 from prompt2craft.reports import Failure, StageReport
 from prompt2craft.scene import Scene
 
 ValidatorStage = Literal["format", "position"]
+
+DEFAULT_VALIDATORS: dict[str, tuple[str, ...]] = {
+    "format": ("references.v1", "scene_fit.v1", "function_parts.v1"),
+    "position": ("connectivity.v1", "collision.v1", "contacts.v1"),
+}
+"""The validators each stage runs when the caller names none: the built-ins, pinned to a version.
+
+Registering a validator never changes what runs: name it (``validators=[..., "lab.mine.v1"]``).
+"""
 
 
 @dataclass(frozen=True)
@@ -26,8 +37,6 @@ class ValidationContext:
             dangling, so reference checks skip them instead of reporting twice.
         assembly: The posed assembly (position stage; set by placement).
         kernel: The geometry kernel for solids with holes: a registered name or an object.
-        options: Per-run settings keyed by the validator's base name, e.g.
-            ``{"collision": {"tolerance_mm": 0.1}}``; each validator documents its keys.
     """
 
     plan: CraftPlan
@@ -35,19 +44,15 @@ class ValidationContext:
     unparsed_parts: frozenset[str] = frozenset()
     assembly: Assembly | None = None
     kernel: Any = "manifold"
-    options: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-    def options_for(self, name: str) -> dict[str, Any]:
-        """The per-run options of one validator (by base name, e.g. ``collision``)."""
-        return dict(self.options.get(name, {}))
 
 
-class Validator:
+class Validator(Component):
     """Base class of registered validators.
 
     Subclasses set ``stage`` and implement ``check``, returning a ``StageReport`` whose failure
-    codes start with ``<stage>.``. Register with ``prompt2craft.validators.register("name.v1",
-    MyValidator())``.
+    codes start with ``<stage>.``; their keyword ``__init__`` parameters are their options.
+    Register the class: ``prompt2craft.validators.register("name.v1", MyValidator)``, then name
+    it where it should run (``validators=[*DEFAULT_VALIDATORS["format"], "name.v1"]``).
     """
 
     stage: ClassVar[ValidatorStage]
@@ -57,30 +62,71 @@ class Validator:
         raise NotImplementedError
 
 
+ValidatorSpec = Any
+"""A validator as a caller names it: a registered name, a spec ``{"type": name, **options}`` or a
+built object (anything with ``stage`` and ``check``)."""
+
+
+def build_validators(
+    stage: ValidatorStage, validators: Iterable[ValidatorSpec] | None = None
+) -> list[Any]:
+    """The validators of one stage, built: ``None`` gives ``DEFAULT_VALIDATORS[stage]``.
+
+    Validators of the other stage in the list are skipped, so one list can name both stages.
+
+    Raises:
+        UnknownComponentError: a name is not registered.
+        ConfigurationError: a spec with bad options, or an object that is not a validator.
+    """
+    from prompt2craft.registry import validators as registry
+
+    if isinstance(validators, str | dict):
+        validators = [validators]
+    specs = DEFAULT_VALIDATORS[stage] if validators is None else validators
+    built = []
+    for spec in specs:
+        validator = registry.build(spec)
+        own = getattr(validator, "stage", None)
+        if own not in ("format", "position") or not callable(getattr(validator, "check", None)):
+            raise ConfigurationError(
+                f"{validator!r} is not a validator: it needs a 'stage' of 'format' or 'position' "
+                f"and a check(context) -> StageReport method"
+            )
+        if own == stage:
+            built.append(validator)
+    return built
+
+
+def validator_name(validator: Any) -> str:
+    """The registered name a validator was built from, else its class name."""
+    spec = getattr(validator, "_p2c_spec", None)
+    return spec["type"] if isinstance(spec, dict) else type(validator).__name__
+
+
 def run_validators(
-    context: ValidationContext, stage: ValidatorStage, names: Iterable[str] | None = None
+    context: ValidationContext,
+    stage: ValidatorStage,
+    validators: Iterable[ValidatorSpec] | None = None,
 ) -> StageReport:
-    """Run the named validators (default: every registered one of ``stage``) and merge reports.
+    """Run one stage's validators (default: ``DEFAULT_VALIDATORS[stage]``) and merge reports.
+
+    Args:
+        context: What the validators read.
+        stage: ``"format"`` or ``"position"``.
+        validators: Names, specs or built validators (see ``build_validators``).
 
     Measurements are keyed by validator name; ``duration_s`` is the total wall time.
     """
-    from prompt2craft.registry import validators
-
     start = time.perf_counter()
-    selected = (
-        [validators.entry(name) for name in names]
-        if names is not None
-        else [entry for entry in validators.latest() if getattr(entry.obj, "stage", None) == stage]
-    )
     failures: list[Failure] = []
     warnings: list[str] = []
     measurements: dict[str, Any] = {}
-    for entry in selected:
-        report = entry.obj.check(context)
+    for validator in build_validators(stage, validators):
+        report = validator.check(context)
         failures += report.failures
         warnings += report.warnings
         if report.measurements:
-            measurements[entry.name] = report.measurements
+            measurements[validator_name(validator)] = report.measurements
     return StageReport(
         stage=stage,
         failures=tuple(failures),

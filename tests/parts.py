@@ -34,13 +34,8 @@ def rod(
     )  # fmt: skip
 
 
-def position_context(
-    assembly: Assembly, options: dict[str, Any] | None = None
-) -> ValidationContext:
+def position_context(assembly: Assembly) -> ValidationContext:
     """A position-stage context for a hand-made assembly (the plan is unused by those checks)."""
     return ValidationContext(
-        plan=get_category("hammer").template,
-        scene=default_scene(),
-        assembly=assembly,
-        options=options or {},
+        plan=get_category("hammer").template, scene=default_scene(), assembly=assembly
     )

@@ -65,19 +65,20 @@ def check(
 
 @pytest.mark.parametrize("name", BUILTIN)
 def test_builtin_validators_are_registered_for_the_format_stage(name: str) -> None:
-    validator = validators.get(name)
-    assert isinstance(validator, Validator)
-    assert validator.stage == "format"
+    factory = validators.get(name)
+    assert issubclass(factory, Validator)
+    assert factory.stage == "format"
     assert validators.entry(name).source == "builtin"
-    assert validators.get(name.removesuffix(".v1")) is validator  # latest version by base name
+    assert validators.get(name.removesuffix(".v1")) is factory  # latest version by base name
+    assert isinstance(validators.build(name), factory)
 
 
 @pytest.mark.parametrize("name", BUILTIN)
 def test_each_validator_passes_a_valid_plan_and_emits_only_known_codes(name: str) -> None:
-    report = check(validators.get(name), hammer())
+    report = check(validators.build(name), hammer())
     assert report.ok and report.stage == "format" and report.warnings == ()
     broken = hammer(Available_obj="nothing", exec_function=False, Name="Handle_1")
-    for failure in check(validators.get(name), broken).failures:
+    for failure in check(validators.build(name), broken).failures:
         assert failure.code in FORMAT_CODES
 
 

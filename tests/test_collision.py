@@ -37,9 +37,8 @@ def hole(
 
 def check(parts: list[PosedPart] | Assembly, tolerance: float | None = None) -> StageReport:
     assembly = parts if isinstance(parts, Assembly) else Assembly(parts=tuple(parts))
-    options = {} if tolerance is None else {"collision": {"tolerance_mm": tolerance}}
-    context = position_context(assembly, options)
-    report = CollisionCheck().check(context)
+    validator = CollisionCheck() if tolerance is None else CollisionCheck(tolerance_mm=tolerance)
+    report = validator.check(position_context(assembly))
     assert report.stage == "position"
     assert not report.warnings, report.warnings
     return report
@@ -51,7 +50,7 @@ def only(report: StageReport) -> dict[str, Any]:
 
 
 def test_registered() -> None:
-    assert isinstance(validators.get("collision.v1"), CollisionCheck)
+    assert validators.get("collision.v1") is CollisionCheck
     assert validators.get("collision").stage == "position"
 
 

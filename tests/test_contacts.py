@@ -53,16 +53,15 @@ def check(
         assembly = parts
     else:
         assembly = Assembly(parts=tuple(parts), connections=connections)
-    options = {} if tolerance is None else {"contacts": {"tolerance_mm": tolerance}}
-    context = position_context(assembly, options)
-    report = ContactsCheck().check(context)
+    validator = ContactsCheck() if tolerance is None else ContactsCheck(tolerance_mm=tolerance)
+    report = validator.check(position_context(assembly))
     assert report.stage == "position"
     assert not report.warnings, report.warnings
     return report
 
 
 def test_registered() -> None:
-    assert isinstance(validators.get("contacts.v1"), ContactsCheck)
+    assert validators.get("contacts.v1") is ContactsCheck
 
 
 @pytest.mark.parametrize("name", categories.names())

@@ -235,7 +235,6 @@ def test_real_entry_point_from_an_installed_distribution(
                 def check(self, context):
                     return StageReport(stage="format")
 
-            max_parts = MaxParts()
             '''
         )
     )
@@ -243,12 +242,12 @@ def test_real_entry_point_from_an_installed_distribution(
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: p2c-plugin-demo\nVersion: 1.0\n")
     (dist / "entry_points.txt").write_text(
-        "[prompt2craft.validators]\nmax_parts.v1 = p2c_plugin_demo:max_parts\n"
+        "[prompt2craft.validators]\nmax_parts.v1 = p2c_plugin_demo:MaxParts\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     fresh = Registry("validators", check=p2c.validators._check)
-    assert fresh.get("max_parts").check.__self__.__class__.__name__ == "MaxParts"
-    assert fresh.entry("max_parts.v1").origin == "p2c_plugin_demo:max_parts"
+    assert fresh.get("max_parts").__name__ == "MaxParts"
+    assert fresh.entry("max_parts.v1").origin == "p2c_plugin_demo:MaxParts"
     sys.modules.pop("p2c_plugin_demo", None)
 
 
@@ -286,7 +285,7 @@ def test_notebook_style_validator_registration() -> None:
                                                 message="use at most 12 parts"))
                 return p2c.StageReport(stage="format", failures=tuple(failures))
 
-        p2c.validators.register("lab.at_most_twelve.v1", AtMostTwelveParts())
+        p2c.validators.register("lab.at_most_twelve.v1", AtMostTwelveParts)
         '''
     )
     namespace: dict[str, object] = {"__name__": "__main__"}
@@ -294,7 +293,7 @@ def test_notebook_style_validator_registration() -> None:
         exec(cell, namespace)
         exec(cell, namespace)  # re-running the cell replaces quietly
         assert "lab.at_most_twelve" in p2c.validators
-        validator = p2c.validators.get("lab.at_most_twelve")
+        validator = p2c.validators.build("lab.at_most_twelve")
         hammer = p2c.get_category("hammer").template
         context = p2c.ValidationContext(plan=hammer, scene=p2c.default_scene())
         assert validator.check(context).ok

@@ -32,10 +32,13 @@ class GeometryKernel(Protocol):
         ...
 
 
-def get_kernel(spec: str | GeometryKernel = "manifold", **options: Any) -> GeometryKernel:
-    """A kernel from a registered name (``"manifold"``) or a live object."""
-    if not isinstance(spec, str):
-        return spec
+# Optional: ``part_arrays(part) -> (vertices (n, 3) mm, faces (m, 3))``, the part's mesh as plain
+# arrays. The position validators use it when a kernel has it, so validation never has to import
+# trimesh (see ``ManifoldKernel.part_arrays``).
+
+
+def get_kernel(spec: Any = "manifold", **options: Any) -> GeometryKernel:
+    """A kernel from a registered name (``"manifold"``), a spec dict or a live object."""
     from prompt2craft.registry import geometry_kernels
 
-    return geometry_kernels.get(spec)(**options)
+    return geometry_kernels.build(spec, **options)  # type: ignore[no-any-return]

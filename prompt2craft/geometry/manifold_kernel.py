@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.registry import geometry_kernels
 
@@ -57,6 +59,15 @@ class ManifoldKernel:
     def part_mesh(self, part: PosedPart) -> trimesh.Trimesh:
         """The part as a watertight triangle mesh (world frame, mm), holes cut."""
         return to_trimesh(self.part_solid(part))
+
+    def part_arrays(self, part: PosedPart) -> tuple[np.ndarray, np.ndarray]:
+        """The part's mesh as ``(vertices (n, 3) mm, faces (m, 3))`` arrays, holes cut.
+
+        The same triangles as ``part_mesh`` without importing trimesh (which costs ~1 s, mostly
+        SciPy's optimiser): the validation path uses this.
+        """
+        mesh = self.part_solid(part).to_mesh()
+        return np.asarray(mesh.vert_properties[:, :3]), np.asarray(mesh.tri_verts)
 
     def exterior_mesh(self, assembly: Assembly) -> trimesh.Trimesh:
         """The union of all parts: faces inside the craft and where parts touch disappear."""

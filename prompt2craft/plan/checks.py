@@ -368,6 +368,6 @@ class FunctionPartsCheck(_FormatValidator):
         return self._report([failure])
 
 
-validators.register("references.v1", ReferencesCheck())
-validators.register("scene_fit.v1", SceneFitCheck())
-validators.register("function_parts.v1", FunctionPartsCheck())
+validators.register("references.v1", ReferencesCheck)
+validators.register("scene_fit.v1", SceneFitCheck)
+validators.register("function_parts.v1", FunctionPartsCheck)

@@ -2,8 +2,8 @@
 
 Parts may touch (coincident faces, a wheel's flat face on an axle end, an axle end on a HALF
 hole's floor, a cylinder tangent to a face); they collide when they penetrate deeper than
-``tolerance_mm`` (default 0.05 mm, option ``{"collision": {"tolerance_mm": ...}}``). Every pair of
-parts is tested, in assembly order:
+``tolerance_mm`` (default 0.05 mm, option ``{"type": "collision", "tolerance_mm": ...}``).
+Every pair of parts is tested, in assembly order:
 
 1. Bounding boxes overlapping by at most the tolerance on some axis cannot penetrate deeper
    than that (moving one part by the overlap separates them): clean, no narrow phase.
@@ -183,16 +183,18 @@ class CollisionCheck(Validator):
     and the axis; ``details`` has ``parts``, ``depth_mm``, ``axis``, ``normal`` (from the first
     part towards the second), ``method`` and, for two holed parts, ``volume_mm3``. Measurements:
     ``pairs``, ``pairs_tested`` (past the bounding-box filter), ``colliding_pairs``,
-    ``max_depth_mm``, ``tolerance_mm``. Options (``collision``): ``tolerance_mm``.
+    ``max_depth_mm``, ``tolerance_mm``. Option: ``tolerance_mm``
+    (``{"type": "collision", "tolerance_mm": 0.1}``).
     """
 
     stage: ClassVar[ValidatorStage] = "position"
 
+    def __init__(self, *, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> None:
+        self.tolerance_mm = tolerance_option(tolerance_mm, "collision")
+
     def check(self, context: ValidationContext) -> StageReport:
         """Test every pair of parts of ``context.assembly``."""
-        tolerance = tolerance_option(
-            context.options_for("collision"), "collision", DEFAULT_TOLERANCE_MM
-        )
+        tolerance = self.tolerance_mm
         assembly = context.assembly
         if assembly is None:
             return StageReport(
@@ -296,4 +298,4 @@ def _hint(first: PosedPart, second: PosedPart, hit: Penetration) -> str:
     return ""
 
 
-validators.register("collision.v1", CollisionCheck())
+validators.register("collision.v1", CollisionCheck)

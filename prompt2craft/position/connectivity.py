@@ -47,4 +47,4 @@ class ConnectivityCheck(Validator):
         return StageReport(stage="position", failures=(failure,), measurements=measurements)
 
 
-validators.register("connectivity.v1", ConnectivityCheck())
+validators.register("connectivity.v1", ConnectivityCheck)

@@ -1,7 +1,7 @@
 """The ``contacts.v1`` validator: every declared contact holds in the posed geometry (coal, mm).
 
 Surface connections: the two real shapes (holes cut) are at most ``tolerance_mm`` apart (default
-0.05 mm, option ``{"contacts": {"tolerance_mm": ...}}``), measured with ``coal.distance``; two
+0.05 mm, option ``{"type": "contacts", "tolerance_mm": ...}``), measured with ``coal.distance``; two
 cuboids must also meet on a face, not only along an edge or at a corner. Inserted connections:
 the inserted part lies in its hole, on the hole's axis and reaching into it along the axis.
 """
@@ -69,16 +69,17 @@ class ContactsCheck(Validator):
     ``position.insert_outside_hole`` (an Inserted part off its hole's axis, along another axis,
     or not reaching into the hole; ``details.axis_offset_mm``, ``details.along_gap_mm``).
     Measurements: ``surface_contacts``, ``insertions``, ``max_gap_mm``, ``tolerance_mm``.
-    Options (``contacts``): ``tolerance_mm``.
+    Option: ``tolerance_mm`` (``{"type": "contacts", "tolerance_mm": 0.1}``).
     """
 
     stage: ClassVar[ValidatorStage] = "position"
 
+    def __init__(self, *, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> None:
+        self.tolerance_mm = tolerance_option(tolerance_mm, "contacts")
+
     def check(self, context: ValidationContext) -> StageReport:
         """Check every connection of ``context.assembly``."""
-        tolerance = tolerance_option(
-            context.options_for("contacts"), "contacts", DEFAULT_TOLERANCE_MM
-        )
+        tolerance = self.tolerance_mm
         if context.assembly is None:
             return StageReport(
                 stage="position", warnings=("contacts.v1: no assembly to check (not placed)",)
@@ -304,4 +305,4 @@ def _misplacement(
     return problems
 
 
-validators.register("contacts.v1", ContactsCheck())
+validators.register("contacts.v1", ContactsCheck)

@@ -168,9 +168,9 @@ class PartShapes:
             shape = PartShape(part, geometry, transform)
             if part.holes:
                 try:
-                    mesh = self.kernel.part_mesh(part)
-                    shape.mesh_model = mesh_model(mesh.vertices, mesh.faces)
-                    shape.triangles = len(mesh.faces)
+                    vertices, faces = part_arrays(self.kernel, part)
+                    shape.mesh_model = mesh_model(vertices, faces)
+                    shape.triangles = len(faces)
                 except Exception as error:  # never fail a check on one part's meshing
                     self.warnings.append(
                         f"part '{part.name}': its holes could not be meshed "
@@ -178,6 +178,16 @@ class PartShapes:
                     )
             self._shapes[key] = shape
         return shape
+
+
+def part_arrays(kernel: Any, part: PosedPart) -> tuple[Any, Any]:
+    """A holed part's ``(vertices, faces)``: the kernel's ``part_arrays`` when it has one (no
+    trimesh import), else from its ``part_mesh``."""
+    arrays = getattr(kernel, "part_arrays", None)
+    if callable(arrays):
+        return arrays(part)  # type: ignore[no-any-return]
+    mesh = kernel.part_mesh(part)
+    return mesh.vertices, mesh.faces
 
 
 def aabb_overlap(first: PosedPart, second: PosedPart) -> tuple[float, float, float]:
@@ -219,7 +229,7 @@ def _inside_primitive(
     return math.hypot(offset[first], offset[second]) <= extents[first] / 2 - margin_mm
 
 
-def tolerance_option(options: dict[str, Any], validator: str, default: float) -> float:
+def tolerance_option(value: Any, validator: str) -> float:
     """The ``tolerance_mm`` option of a validator (mm), checked.
 
     Raises:
@@ -227,7 +237,6 @@ def tolerance_option(options: dict[str, Any], validator: str, default: float) ->
     """
     from prompt2craft.errors import ConfigurationError
 
-    value = options.get("tolerance_mm", default)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigurationError(
             f"option {validator}.tolerance_mm must be a number of mm >= 0, got {value!r}"

@@ -11,10 +11,14 @@ from pydantic import BaseModel, ConfigDict
 from prompt2craft.assembly import Assembly
 from prompt2craft.placement import PlacementSettings, place
 from prompt2craft.plan.models import CraftPlan
-from prompt2craft.registry import split_version
 from prompt2craft.reports import StageReport
 from prompt2craft.scene import Scene, default_scene
-from prompt2craft.validation import ValidationContext, run_validators
+from prompt2craft.validation import (
+    ValidationContext,
+    build_validators,
+    run_validators,
+    validator_name,
+)
 
 
 class PositionResult(BaseModel):
@@ -39,9 +43,8 @@ def check_position(
     scene: Scene | None = None,
     *,
     settings: PlacementSettings | None = None,
-    validators: Sequence[str] | None = None,
+    validators: Sequence[Any] | None = None,
     kernel: Any = "manifold",
-    options: dict[str, dict[str, Any]] | None = None,
 ) -> PositionResult:
     """Place a format-valid plan and run the position validators on the assembly.
 
@@ -53,22 +56,19 @@ def check_position(
         plan: A plan that passed the format stage against ``scene``.
         scene: The available objects (default scene if None).
         settings: Placement clearance and tolerances.
-        validators: Names of position validators to run (default: every registered one).
-        kernel: Geometry kernel for holed parts (registered name or object).
-        options: Per-validator options, e.g. ``{"collision": {"tolerance_mm": 0.1}}``.
+        validators: The position validators to run: names, specs (``{"type": "collision",
+            "tolerance_mm": 0.1}``) or built objects; default ``DEFAULT_VALIDATORS["position"]``.
+            Format validators in the list are skipped.
+        kernel: Geometry kernel for holed parts (registered name, spec or object).
     """
     start = time.perf_counter()
     scene = scene or default_scene()
     placed = place(plan, scene, settings)
-    context = ValidationContext(
-        plan=plan, scene=scene, assembly=placed.assembly, kernel=kernel, options=options or {}
-    )
-    if placed.assembly is None:
-        wanted = validators if validators is not None else ["connectivity"]
-        names = [name for name in wanted if split_version(name)[0] == "connectivity"]
-        checked = run_validators(context, "position", names=names)
-    else:
-        checked = run_validators(context, "position", names=validators)
+    context = ValidationContext(plan=plan, scene=scene, assembly=placed.assembly, kernel=kernel)
+    built = build_validators("position", validators)
+    if placed.assembly is None:  # only the graph can be checked without positions
+        built = [v for v in built if validator_name(v).startswith("connectivity.")]
+    checked = run_validators(context, "position", built)
     report = StageReport(
         stage="position",
         failures=placed.report.failures + checked.failures,
