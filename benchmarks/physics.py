@@ -22,16 +22,15 @@ from collections.abc import Iterator
 
 import prompt2craft as p2c
 from prompt2craft.physics.model import build_model
-from prompt2craft.physics.simulation import Simulation, run_function_test
+from prompt2craft.physics.simulation import Simulation
+from prompt2craft.physics.stage import run_function_test
 
 
 def bare_loop_s(category: str, steps: int) -> float:
     """Seconds of a bare loop of ``steps`` steps over the function test's own model."""
-    import copy
-
     import mujoco
 
-    test = copy.copy(p2c.function_tests.get(p2c.get_category(category).function))
+    test = p2c.function_tests.build(p2c.get_category(category).function)
     assembly = p2c.place(p2c.get_category(category).template).assembly
     craft = build_model(assembly, customize=test.customize)
     data = craft.make_data()
@@ -93,7 +92,7 @@ def main() -> None:
             f"{name:<11} {category.function:<8} {'yes' if free else 'no':>4} "
             f"{result.measurements['steps']:>5} {run:>6.3f} {build:>6.3f} {loop:>6.3f} "
             f"{bare:>6.3f} {steps:>6.3f} {loop / bare:>8.2f} {loop / steps:>5.2f}  "
-            f"{'pass' if result.success else result.report.codes}"
+            f"{'pass' if result.ok else result.report.codes}"
         )
     print("targets: run < 0.5 s without interlocked free parts, < 1 s with; overhead <= 1.5")
 

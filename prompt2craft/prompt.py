@@ -17,6 +17,7 @@ from prompt2craft.category import Category, get_category
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.image import DEFAULT_MAX_SIDE_PX, EncodedImage, ImageInput, encode_image
 from prompt2craft.llm.base import LLMRequest
+from prompt2craft.registry import function_tests
 from prompt2craft.reports import Failure, StageReport
 from prompt2craft.scene import Scene, default_scene
 from prompt2craft.suggest import close_matches
@@ -49,31 +50,15 @@ STAGE_WORDS = {
 }
 """How the feedback text names each stage (``$stage``)."""
 
-FUNCTION_DESCRIPTIONS = {
-    "hit": (
-        "The craft is driven straight down onto a peg that stands in a hole under the bottom face "
-        "of the part with exec_function true; that part must be the first to strike the peg "
-        "(its bottom face needs room with nothing below it, like a hammer head reaching past "
-        "its handle) and drive the peg into the hole."
-    ),
-    "support": (
-        "A downward force is pushed continuously on the top surfaces of the parts with "
-        "exec_function true; every part and the whole craft must move less than 1 cm."
-    ),
-    "rolling": (
-        "A forward (+X) force pushes the part with the most connections; every part with "
-        "exec_function true must turn at least one full rotation, and the craft must travel at "
-        "least 1 m forward (in simulation, where the craft is scaled x10) without veering to "
-        "the side."
-    ),
-}
-"""What each built-in physics test checks, as the prompt says it (``$function_description``)."""
-
 GENERIC_FUNCTION_DESCRIPTION = (
     "The craft is tested in a physics simulation; the parts with exec_function true must "
     "perform the function '{function}' while the craft stays stable and in one piece."
 )
-"""``$function_description`` for a function without an entry in ``FUNCTION_DESCRIPTIONS``."""
+"""``$function_description`` for a function that has no registered function test.
+
+A registered test describes itself (``FunctionTest.describe()``: the ``description`` of hit,
+support and rolling, a plain function's docstring), so a test registered in a notebook is
+described to the LLM too."""
 
 _TEMPLATE_FILES = {name: f"{name}.txt" for name in PLACEHOLDERS}
 
@@ -314,11 +299,31 @@ class Prompt:
         )
 
 
-def describe_function(function: str) -> str:
-    """What the physics test of ``function`` checks, as the prompt says it."""
-    return FUNCTION_DESCRIPTIONS.get(
-        function, GENERIC_FUNCTION_DESCRIPTION.format(function=function)
-    )
+def describe_function(function: str, function_test: Any = None) -> str:
+    """What the physics test of ``function`` checks, as the prompt says it.
+
+    Args:
+        function: The target function; the test registered under that name describes it
+            (``function_tests.build(function).describe()``); a function without a registered
+            test gets ``GENERIC_FUNCTION_DESCRIPTION``.
+        function_test: The test to describe instead: a registered name, a spec
+            ``{"type": name, **options}`` (options may change the sentence, e.g. rolling's
+            distance) or a ``FunctionTest`` object.
+
+    Raises:
+        UnknownComponentError: ``function_test`` names no registered test.
+        ConfigurationError: ``function_test`` is a spec with bad options.
+    """
+    if function_test is None:
+        if function not in function_tests:
+            return GENERIC_FUNCTION_DESCRIPTION.format(function=function)
+        function_test = function
+    test = function_tests.build(function_test)
+    describe = getattr(test, "describe", None)
+    text = describe() if callable(describe) else getattr(test, "description", "")
+    if not isinstance(text, str) or not text.strip():
+        return GENERIC_FUNCTION_DESCRIPTION.format(function=function)
+    return text.strip()
 
 
 def build_prompt(
@@ -330,6 +335,7 @@ def build_prompt(
     templates: PromptTemplates | None = None,
     max_side_px: int = DEFAULT_MAX_SIDE_PX,
     function_description: str | None = None,
+    function_test: Any = None,
 ) -> Prompt:
     """The initial prompt: a system message and one user message with the text and the image.
 
@@ -343,13 +349,20 @@ def build_prompt(
         templates: The prompt texts; ``PromptTemplates.default()`` when None.
         max_side_px: Longest image side sent (pixels); larger images are downscaled.
         function_description: What the function test checks, for ``$function_description``;
-            ``describe_function(function)`` when None (give one for your own function tests).
+            when None, the sentence of ``function_test`` if given, else of the test registered
+            under ``function`` (``describe_function``): register your own test and it is
+            described too.
+        function_test: The function test the craft will be judged by, when it is not the one
+            registered under ``function``: a registered name, a spec ``{"type": name,
+            **options}`` or a ``FunctionTest`` object; its ``describe()`` fills
+            ``$function_description``.
 
     Returns:
         The prompt of attempt 0.
 
     Raises:
-        UnknownComponentError: no category of that name.
+        UnknownComponentError: no category of that name, or ``function_test`` names no
+            registered test.
         ImageError: the image cannot be used (see ``encode_image``).
     """
     if isinstance(category, str):
@@ -363,7 +376,7 @@ def build_prompt(
     system = string.Template(templates.system).substitute(values)
     text = string.Template(templates.initial).substitute(
         values,
-        function_description=function_description or describe_function(function),
+        function_description=function_description or describe_function(function, function_test),
         subject="the object in the image" if image is not None else f"a typical {category.name}",
         template=category.template_json(),
         objects=scene.describe(),

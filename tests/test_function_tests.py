@@ -1,21 +1,29 @@
 """The physics function tests: every template passes its own; broken crafts fail for the right
-reason; runs are deterministic; divergence is its own outcome; custom tests in a few lines."""
+reason; runs are deterministic; divergence is its own outcome; custom tests in a few lines, as
+classes or plain functions with options; every run on its own test object."""
 
 from __future__ import annotations
 
+import functools
 import json
+import math
+import pickle
+import re
+import threading
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 import prompt2craft as p2c
-from prompt2craft.physics.simulation import (
-    FunctionTest,
-    Outcome,
-    Simulation,
-    function_test,
-    run_function_test,
-)
+from prompt2craft.errors import ConfigurationError, RegistryError
+from prompt2craft.physics.function_test import FunctionTest, Outcome, function_test
+from prompt2craft.physics.rolling import RollingTest
+from prompt2craft.physics.simulation import Simulation
+from prompt2craft.physics.stage import run_function_test
+from prompt2craft.registry import to_config
 
 CATEGORIES = sorted(p2c.categories.names())
 
@@ -25,7 +33,12 @@ def template(name: str) -> list[dict[str, Any]]:
 
 
 def assembly_of(parts: list[dict[str, Any]]) -> p2c.Assembly:
-    plan = p2c.parse_plan(parts)
+    return _assembly_of(json.dumps(parts))
+
+
+@functools.cache
+def _assembly_of(plan_json: str) -> p2c.Assembly:
+    plan = p2c.parse_plan(plan_json)
     assert plan.ok, plan.report
     position = p2c.check_position(plan.plan)
     assert position.ok, position.report
@@ -41,7 +54,7 @@ def run(parts: list[dict[str, Any]], test: str, **options: Any) -> p2c.StageRepo
 def test_every_template_passes_its_own_function_test(name: str) -> None:
     category = p2c.get_category(name)
     result = run_function_test(category.function, assembly_of(template(name)))
-    assert result.success, result.report
+    assert result.ok, result.report
     assert result.test == f"{category.function}.v1"
 
 
@@ -155,10 +168,10 @@ def test_divergence_is_physics_unstable_not_a_pass() -> None:
             sim.apply_force("Tabletop_1", (1e15, 0.0, 1e15))
 
         def evaluate(self, sim: Simulation) -> Outcome:
-            return Outcome(success=True)
+            return Outcome(ok=True)
 
     result = run_function_test(Kick(), assembly_of(template("table")))
-    assert not result.success
+    assert not result.ok
     assert result.report.codes == ["physics.unstable"]
     assert result.simulated_s < 0.5  # stopped at the divergence, not reset and run on
 
@@ -172,11 +185,11 @@ def test_custom_function_test_in_a_notebook_cell() -> None:
         start = sim.position("Tabletop_1")
         sim.run(1.0)
         moved = float(((sim.position("Tabletop_1") - start) ** 2).sum() ** 0.5)
-        return Outcome(success=moved < 0.001, measurements={"moved_m": moved})
+        return Outcome(ok=moved < 0.001, measurements={"moved_m": moved})
 
     try:
         result = run_function_test("lab.stands_still", assembly_of(template("table")))
-        assert result.success and result.measurements["moved_m"] < 0.001
+        assert result.ok and result.measurements["moved_m"] < 0.001
         assert result.simulated_s == pytest.approx(1.0)
     finally:
         p2c.function_tests.unregister("lab.stands_still.v1")
@@ -201,7 +214,238 @@ def test_custom_class_test_with_hooks_in_order() -> None:
 
         def evaluate(self, sim: Simulation) -> Outcome:
             calls.append("evaluate")
-            return Outcome(success=True)
+            return Outcome(ok=True)
 
     result = run_function_test(SidePush(), assembly_of(template("table")))
-    assert result.success and calls == ["initialize", "before", "evaluate"]
+    assert result.ok and calls == ["initialize", "before", "evaluate"]
+
+
+# ------------------------------------------------------------------ registering and building
+
+
+@pytest.fixture
+def registered() -> Iterator[list[str]]:
+    """Names registered by a test, removed afterwards."""
+    names: list[str] = []
+    yield names
+    for name in names:
+        if name in p2c.function_tests.names():
+            p2c.function_tests.unregister(name)
+
+
+def test_builtin_tests_are_registered_as_classes() -> None:
+    for name in ("hit.v1", "support.v1", "rolling.v1"):
+        factory = p2c.function_tests.get(name)
+        assert isinstance(factory, type) and issubclass(factory, FunctionTest)
+        assert factory.description  # the sentence the prompt uses
+
+
+def test_build_with_options_and_back_to_config() -> None:
+    test = p2c.function_tests.build("rolling", min_turns=2)
+    assert isinstance(test, RollingTest) and test.min_turns == 2
+    assert to_config(test) == test.to_config() == {"type": "rolling.v1", "min_turns": 2}
+    again = p2c.function_tests.build(to_config(test))
+    assert to_config(again) == to_config(test) and again is not test
+    assert "at least 2 full rotations" in test.describe()
+    assert "at least one full rotation" in p2c.function_tests.build("rolling").describe()
+    with pytest.raises(ConfigurationError, match=r"'min_turn'.*min_turns"):
+        p2c.function_tests.build({"type": "rolling", "min_turn": 2})
+
+
+def test_options_of_a_spec_reach_the_run() -> None:
+    truck = assembly_of(template("truck"))
+    result = run_function_test({"type": "rolling", "min_distance_m": 1000.0}, truck)
+    assert result.report.codes == ["physics.rolling.not_enough_distance"]
+    assert "at least 1000 m needed" in result.report.failures[0].message
+    assert result.test == "rolling.v1"
+
+
+def test_a_built_test_is_run_on_a_fresh_object() -> None:
+    test = p2c.function_tests.build("rolling", min_turns=1000)
+    result = run_function_test(test, assembly_of(template("truck")))
+    assert result.report.codes == ["physics.rolling.not_enough_rotation"]  # its options kept
+    assert not hasattr(test, "start") and not hasattr(test, "angles")  # the run's state: elsewhere
+    by_hand = RollingTest(min_turns=1000)  # no spec: run on a copy
+    assert run_function_test(by_hand, assembly_of(template("truck"))).test == "rolling"
+    assert not hasattr(by_hand, "start")
+
+
+def test_a_class_registered_with_the_decorator(registered: list[str]) -> None:
+    registered.append("lab.side_push.v1")
+
+    @p2c.function_tests.register("lab.side_push.v1")
+    class SidePush(FunctionTest):
+        """Pushed sideways with force_n newtons, the table does not tip."""
+
+        name = "side_push"
+        description = "A sideways push on the top; the craft must not tip."
+        duration_s = 0.2
+
+        def __init__(self, *, force_n: float = 300.0) -> None:
+            self.force_n = force_n
+
+        def before_step(self, sim: Simulation, rng: Any) -> None:
+            sim.apply_force("Tabletop_1", (0.0, self.force_n, 0.0))
+
+        def evaluate(self, sim: Simulation) -> Outcome:
+            return Outcome(ok=True, measurements={"force_n": self.force_n})
+
+    assert p2c.function_tests.get("lab.side_push") is SidePush  # the decorator returns it as is
+    result = run_function_test({"type": "lab.side_push", "force_n": 100.0}, table())
+    assert result.ok and result.test == "lab.side_push.v1"
+    assert result.measurements["force_n"] == 100.0
+    assert p2c.function_tests.entry("lab.side_push").summary == SidePush.description
+
+
+def test_a_plain_function_with_options_built_from_a_spec(registered: list[str]) -> None:
+    registered.append("lab.tips.v1")
+
+    @p2c.function_tests.register("lab.tips.v1")
+    def tips(sim: Simulation, rng: Any, *, max_tilt_deg: float = 10.0) -> Outcome:
+        """The top stays within max_tilt_deg degrees of level for half a second.
+
+        (Only this first paragraph goes into the prompt.)
+        """
+        sim.run(0.5)
+        tilt = math.degrees(math.acos(min(1.0, sim.rotation_matrix("Tabletop_1")[2, 2])))
+        measured = {"tilt_deg": tilt, "max_tilt_deg": max_tilt_deg}
+        return Outcome(ok=tilt <= max_tilt_deg, measurements=measured)
+
+    assert callable(tips) and tips.__name__ == "tips"  # the decorator returns the function
+    test = p2c.function_tests.build({"type": "lab.tips", "max_tilt_deg": 5})
+    assert isinstance(test, FunctionTest) and test.name == "lab.tips"
+    assert to_config(test) == {"type": "lab.tips.v1", "max_tilt_deg": 5}
+    assert (
+        test.describe() == "The top stays within max_tilt_deg degrees of level for half a second."
+    )
+    result = run_function_test({"type": "lab.tips", "max_tilt_deg": 5}, table())
+    assert result.ok and result.test == "lab.tips.v1" and result.measurements["max_tilt_deg"] == 5
+    assert run_function_test("lab.tips", table()).measurements["max_tilt_deg"] == 10.0
+    with pytest.raises(ConfigurationError, match="max_tilt_deg"):
+        p2c.function_tests.build({"type": "lab.tips", "max_tilt": 5})
+
+
+def test_a_plain_function_returning_false_fails_with_its_base_name(
+    registered: list[str],
+) -> None:
+    registered.append("lab.never.v1")
+    p2c.function_tests.register("lab.never.v1", lambda sim, rng: False)
+    result = run_function_test("lab.never", table())
+    assert not result.ok and result.report.codes == ["physics.lab.never.failed"]
+
+
+def test_a_class_without_a_name_fails_with_its_registered_base_name(
+    registered: list[str],
+) -> None:
+    registered.append("lab.refuses.v1")
+
+    @p2c.function_tests.register("lab.refuses.v1")
+    class Refuses(FunctionTest):
+        duration_s = 0.01
+
+        def evaluate(self, sim: Simulation) -> Outcome:
+            return Outcome(ok=False)
+
+    result = run_function_test("lab.refuses", table())
+    assert result.report.codes == ["physics.lab.refuses.failed"]
+    assert "failed the lab.refuses test" in result.report.failures[0].message
+
+
+def test_an_instance_or_a_non_test_is_refused(registered: list[str]) -> None:
+    registered.append("lab.bad.v1")
+    with pytest.raises(RegistryError, match="register the class, not an instance") as refused:
+        p2c.function_tests.register("lab.bad.v1", RollingTest())
+    assert "function_tests.register('lab.bad.v1', RollingTest)" in str(refused.value)
+    with pytest.raises(RegistryError, match=r"fn\(sim, rng, \*\*options\)"):
+        p2c.function_tests.register("lab.bad.v1", 42)
+    with pytest.raises(RegistryError, match=r"\(sim, rng, \.\.\.\) first"):
+        p2c.function_tests.register("lab.bad.v1", lambda sim: True)
+    with pytest.raises(RegistryError, match="not a FunctionTest subclass"):
+        p2c.function_tests.register("lab.bad.v1", dict)
+    assert "lab.bad.v1" not in p2c.function_tests
+
+
+def _version_test(version: int) -> Callable[..., Outcome]:
+    def marked(sim: Simulation, rng: Any) -> Outcome:  # one origin, as a re-run notebook cell
+        return Outcome(ok=True, measurements={"version": version})
+
+    return marked
+
+
+def test_registering_again_does_not_change_a_built_test(registered: list[str]) -> None:
+    registered += ["lab.marked.v1", "lab.marked.v2"]
+    p2c.function_tests.register("lab.marked.v1", _version_test(1))
+    built = p2c.function_tests.build("lab.marked")
+    p2c.function_tests.register("lab.marked.v1", _version_test(2))  # the cell, edited and re-run
+    p2c.function_tests.register("lab.marked.v2", _version_test(3))  # and a new version
+    assert run_function_test(built, table()).measurements["version"] == 1
+    assert run_function_test("lab.marked.v1", table()).measurements["version"] == 2
+    assert run_function_test("lab.marked", table()).measurements["version"] == 3
+
+
+def test_concurrent_runs_of_one_name_do_not_share_state(registered: list[str]) -> None:
+    registered.append("lab.counter.v1")
+    objects: list[int] = []
+    lock = threading.Lock()
+
+    class Counter(FunctionTest):
+        """Counts its own steps; a shared object would count the steps of every run."""
+
+        duration_s = 0.3
+
+        def initialize(self, sim: Simulation, rng: Any) -> None:
+            self.count = 0
+            with lock:
+                objects.append(id(self))
+
+        def after_step(self, sim: Simulation) -> None:
+            self.count += 1
+
+        def evaluate(self, sim: Simulation) -> Outcome:
+            return Outcome(ok=True, measurements={"count": self.count})
+
+    p2c.function_tests.register("lab.counter.v1", Counter)
+    crafts = [table(), assembly_of(template("truck"))] * 3
+    expected = [run_function_test("rolling", craft).measurements for craft in crafts[:2]]
+    with ThreadPoolExecutor(max_workers=6) as pool:
+        counts = list(pool.map(lambda craft: run_function_test("lab.counter", craft), crafts))
+        rolled = list(pool.map(lambda craft: run_function_test("rolling", craft), crafts))
+    assert [result.measurements["count"] for result in counts] == [150] * 6
+    assert len(set(objects)) == 6
+    for index, result in enumerate(rolled):
+        assert result.measurements == expected[index % 2]
+
+
+def table() -> p2c.Assembly:
+    return assembly_of(template("table"))
+
+
+def test_the_function_tests_doc_runs_as_written(registered: list[str]) -> None:
+    """Every python block of docs/function-tests.md runs, in order, in one namespace."""
+    docs = Path(__file__).resolve().parents[1] / "docs" / "function-tests.md"
+    blocks = re.findall(r"```python\n(.*?)```", docs.read_text(encoding="utf-8"), re.DOTALL)
+    assert len(blocks) >= 3
+    before = set(p2c.function_tests.names())
+    namespace: dict[str, Any] = {"__name__": "__main__"}
+    try:
+        for block in blocks:
+            exec(compile(block, str(docs), "exec"), namespace)
+    finally:
+        registered += sorted(set(p2c.function_tests.names()) - before)
+    assert registered, "the doc registers its examples"
+
+
+def still(sim: Simulation, rng: Any, *, seconds: float = 0.1) -> bool:
+    """The craft stands for a moment."""
+    sim.run(seconds)
+    return True
+
+
+def test_a_function_style_test_pickles_with_its_options(registered: list[str]) -> None:
+    registered.append("lab.still.v1")
+    p2c.function_tests.register("lab.still.v1", still)
+    test = p2c.function_tests.build("lab.still", seconds=0.2)
+    again = pickle.loads(pickle.dumps(test))
+    assert to_config(again) == {"type": "lab.still.v1", "seconds": 0.2}
+    assert again.options == {"seconds": 0.2} and again.name == "lab.still"
+    assert run_function_test(again, table()).simulated_s == pytest.approx(0.2)

@@ -15,7 +15,7 @@ from prompt2craft.category import get_category
 from prompt2craft.errors import ConfigurationError, UnknownComponentError
 from prompt2craft.image import encode_image
 from prompt2craft.prompt import (
-    FUNCTION_DESCRIPTIONS,
+    GENERIC_FUNCTION_DESCRIPTION,
     STAGE_WORDS,
     Prompt,
     PromptTemplates,
@@ -68,7 +68,7 @@ def test_initial_prompt_contains_every_input(prompt: Prompt) -> None:
     for obj in default_scene():
         assert f"- {obj.describe()}\n" in text
     assert 'function "hit"' in text
-    assert FUNCTION_DESCRIPTIONS["hit"] in text
+    assert describe_function("hit") in text
     assert json.dumps(hammer.heuristics.minimal_parts) in text
     assert hammer.heuristics.constraint in text
     assert "FRONT is +X, BACK is -X" in text and "LEFT is +Y" in text and "TOP is +Z" in text
@@ -130,23 +130,65 @@ def test_scene_function_and_description_can_be_chosen() -> None:
     text = prompt.text
     assert "- brick_50x20x10: cuboid, 50 x 20 x 10 mm\n- dowel_d8_l90: cylinder" in text
     assert "panel_250x250x10" not in text.split("Template:")[0]  # not the default scene
-    assert prompt.function == "rolling" and FUNCTION_DESCRIPTIONS["rolling"] in text
+    assert prompt.function == "rolling" and describe_function("rolling") in text
     custom = build_prompt("table", function="stack", function_description="It must stack.")
     assert 'function "stack"' in custom.text and "It must stack." in custom.text
 
 
 def test_an_unknown_function_gets_a_generic_description() -> None:
-    assert describe_function("hit") == FUNCTION_DESCRIPTIONS["hit"]
+    assert describe_function("scoop") == GENERIC_FUNCTION_DESCRIPTION.format(function="scoop")
     assert "'scoop'" in describe_function("scoop")
     assert describe_function("scoop") in build_prompt("hammer", function="scoop").text
 
 
 def test_function_descriptions_state_the_success_conditions() -> None:
-    assert "peg" in FUNCTION_DESCRIPTIONS["hit"] and "hole" in FUNCTION_DESCRIPTIONS["hit"]
-    assert "less than 1 cm" in FUNCTION_DESCRIPTIONS["support"]
-    rolling = FUNCTION_DESCRIPTIONS["rolling"]
+    hit, support, rolling = (describe_function(name) for name in ("hit", "support", "rolling"))
+    assert "peg" in hit and "hole" in hit
+    assert "less than 1 cm" in support
     assert "+X" in rolling and "full rotation" in rolling and "1 m" in rolling
     assert "x10" in rolling and "veering" in rolling
+
+
+def test_each_builtin_description_is_its_test_s_own() -> None:
+    from prompt2craft.registry import function_tests
+
+    for name in ("hit", "support", "rolling"):
+        assert describe_function(name) == function_tests.get(name).description
+
+
+def test_the_description_follows_the_test_s_options() -> None:
+    prompt = build_prompt("truck", function_test={"type": "rolling", "min_distance_m": 2.5})
+    assert "at least 2.5 m forward" in prompt.text and "at least 1 m" not in prompt.text
+    assert prompt.function == "rolling"
+    support = build_prompt("table", function_test={"type": "support", "max_displacement_m": 0.02})
+    assert "less than 2 cm" in support.text
+    with pytest.raises(UnknownComponentError, match="rolling"):
+        build_prompt("truck", function_test="rollin")
+
+
+def test_a_custom_test_registered_in_a_notebook_is_described() -> None:
+    from prompt2craft.physics.function_test import Outcome
+    from prompt2craft.registry import function_tests
+
+    @function_tests.register("lab.scoop.v1")
+    def scoop(sim: Any, rng: Any, *, grams: float = 50.0) -> Outcome:
+        """Sand is poured into the bowl part; it must hold it while lifted.
+
+        Details for people, not for the LLM.
+        """
+        return Outcome(ok=True)
+
+    try:
+        text = build_prompt("hammer", function="lab.scoop").text
+        assert "Sand is poured into the bowl part; it must hold it while lifted." in text
+        assert "Details for people" not in text
+        assert 'function "lab.scoop"' in text
+        named = build_prompt("hammer", function_test="lab.scoop.v1").text
+        assert "Sand is poured into the bowl part" in named
+        given = build_prompt("hammer", function="lab.scoop", function_description="It scoops.")
+        assert "It scoops." in given.text and "Sand is poured" not in given.text
+    finally:
+        function_tests.unregister("lab.scoop.v1")
 
 
 def test_an_unknown_category_is_refused() -> None:

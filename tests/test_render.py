@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import functools
 import io
+import json
 import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -17,7 +19,7 @@ from prompt2craft.errors import ConfigurationError, Prompt2CraftError
 from prompt2craft.physics import CraftModel, RenderError, build_model, configure_gl, render_png
 from prompt2craft.placement import place
 
-configure_gl()  # before the first import of mujoco in this process
+configure_gl()  # not needed by prompt2craft (render_png does it), harmless: the same choice
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -133,3 +135,84 @@ def test_no_backend_is_a_render_error(environment: dict[str, str], named: str) -
 
 def test_render_error_is_a_library_error() -> None:
     assert issubclass(RenderError, Prompt2CraftError) and issubclass(RenderError, RuntimeError)
+
+
+# ------------------------------------------------------------------ OpenGL only when rendering
+
+_SIMULATE_THEN_RENDER = """
+import json, os, sys
+from pathlib import Path
+from prompt2craft import export_mjcf, get_category, place, run_function_test
+from prompt2craft.physics.render import RenderError, render_png
+
+out = {}
+truck = place(get_category("truck").template).assembly
+out["rolling_ok"] = run_function_test("rolling", truck).ok
+xml = export_mjcf(truck, Path(sys.argv[1]) / "truck.xml")
+import mujoco
+out["mjcf_bodies"] = mujoco.MjModel.from_xml_path(str(xml)).nbody
+out["gl_after_simulating"] = os.environ.get("MUJOCO_GL")
+maps = Path("/proc/self/maps")
+libraries = maps.read_text() if maps.exists() else ""
+out["gl_libraries_loaded"] = "libEGL" in libraries or "libOSMesa" in libraries
+gl_modules = ("OpenGL", "mujoco.egl", "mujoco.osmesa")
+out["gl_modules_loaded"] = sorted(m for m in sys.modules if m in gl_modules)
+try:
+    out["png"] = len(render_png(truck, width=32, height=24)) > 0
+except RenderError as error:
+    out["render_error"] = str(error)
+out["gl_after_rendering"] = os.environ.get("MUJOCO_GL")
+print(json.dumps(out))
+"""
+
+
+def _simulate_then_render(tmp_path: Path, **environment: str | None) -> dict[str, Any]:
+    env = {key: value for key, value in os.environ.items() if key not in ("MUJOCO_GL",)}
+    env.update({key: value for key, value in environment.items() if value is not None})
+    done = subprocess.run(
+        [sys.executable, "-c", _SIMULATE_THEN_RENDER, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr  # never a crash
+    return json.loads(done.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
+def test_a_bad_mujoco_gl_breaks_only_rendering(tmp_path: Path) -> None:
+    """MUJOCO_GL=bogus: simulation and MJCF export work; rendering is a RenderError naming it."""
+    out = _simulate_then_render(tmp_path, MUJOCO_GL="bogus")
+    assert out["rolling_ok"] is True and out["mjcf_bodies"] == 4
+    assert out["gl_after_simulating"] == "bogus"  # the user's value, put back
+    assert not out["gl_modules_loaded"]
+    message = out["render_error"]
+    assert message.startswith("offscreen rendering failed") and "MUJOCO_GL='bogus'" in message
+    assert "invalid value for environment variable MUJOCO_GL" in message
+    assert out["gl_after_rendering"] == "bogus"
+
+
+@pytest.mark.parametrize("value", [None, ""], ids=["unset", "empty"])
+def test_simulating_never_touches_opengl_and_rendering_after_it_works(
+    gl: None, tmp_path: Path, value: str | None
+) -> None:
+    """Unset or empty MUJOCO_GL: simulating loads no GL library and chooses no backend; a render
+    afterwards chooses one, as in a process that rendered first (an empty value is unset)."""
+    out = _simulate_then_render(tmp_path, MUJOCO_GL=value)
+    assert out["rolling_ok"] is True and out["mjcf_bodies"] == 4
+    assert out["gl_after_simulating"] == value
+    assert not out["gl_libraries_loaded"] and not out["gl_modules_loaded"]
+    assert out.get("png") is True, out.get("render_error")
+    assert out["gl_after_rendering"] in ("egl", "osmesa")
+
+
+def test_the_model_does_not_import_the_renderer() -> None:
+    import ast
+
+    import prompt2craft.physics.model as model
+
+    tree = ast.parse(Path(model.__file__).read_text(encoding="utf-8"))
+    imported = {
+        node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module
+    }
+    assert not imported & {"prompt2craft.physics.render", "prompt2craft.physics.gl"}

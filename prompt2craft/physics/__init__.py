@@ -1,7 +1,12 @@
-"""Physics: the MuJoCo model of an assembly, its settings, MJCF export and offscreen renders."""
+"""Physics: the MuJoCo model of an assembly, its settings, MJCF export and offscreen renders.
+
+The function tests and the physics stage are in ``function_test``, ``simulation`` and ``stage``
+(imported on use: ``prompt2craft.run_function_test``).
+"""
 
 from __future__ import annotations
 
+from prompt2craft.physics.gl import configure_gl
 from prompt2craft.physics.model import (
     CAMERA_NAMES,
     CraftModel,
@@ -10,7 +15,7 @@ from prompt2craft.physics.model import (
     build_model,
     export_mjcf,
 )
-from prompt2craft.physics.render import RenderError, configure_gl, render_png
+from prompt2craft.physics.render import RenderError, render_png
 from prompt2craft.physics.settings import PhysicsSettings
 
 __all__ = [

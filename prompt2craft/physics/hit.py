@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 from prompt2craft.assembly import HoleCut, PosedPart, Vec3
-from prompt2craft.physics.simulation import FunctionTest, Outcome, Simulation
+from prompt2craft.physics.function_test import FunctionTest, Outcome
+from prompt2craft.physics.simulation import Simulation
 from prompt2craft.plan.models import Face
 from prompt2craft.registry import function_tests
 
@@ -34,6 +35,12 @@ class HitTest(FunctionTest):
     """
 
     name = "hit"
+    description = (
+        "The craft is driven straight down onto a peg that stands in a hole under the bottom face "
+        "of the part with exec_function true; that part must be the first to strike the peg "
+        "(its bottom face needs room with nothing below it, like a hammer head reaching past "
+        "its handle) and drive the peg into the hole."
+    )
 
     def __init__(
         self,
@@ -184,7 +191,7 @@ class HitTest(FunctionTest):
         if self.first_hitter is None or self.first_hitter != self.hit_part:
             who = "nothing" if self.first_hitter is None else f"'{self.first_hitter}'"
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.hit.missed",
                 message=(
                     f"Driven down onto the peg, the hit part '{self.hit_part}' did not strike "
@@ -196,7 +203,7 @@ class HitTest(FunctionTest):
         hole_radius = self.radius_mm + self.clearance_mm
         if depth_mm <= 0 or offset_mm > hole_radius + 1.0:
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.hit.peg_fell",
                 message=(
                     f"'{self.hit_part}' struck the peg but knocked it out of the hole (it ended "
@@ -207,7 +214,7 @@ class HitTest(FunctionTest):
             )
         if depth_mm < self.min_insertion * self.peg_length_mm:
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.hit.not_driven",
                 message=(
                     f"'{self.hit_part}' struck the peg but drove it only {depth_mm:.1f} mm into "
@@ -216,7 +223,7 @@ class HitTest(FunctionTest):
                 ),
                 measurements=measurements,
             )
-        return Outcome(success=True, measurements=measurements)
+        return Outcome(ok=True, measurements=measurements)
 
 
 def _strike_point(part: PosedPart, parts: tuple[PosedPart, ...]) -> tuple[float, float, float]:
@@ -263,4 +270,4 @@ def _distance(x: float, y: float, low: Any, high: Any) -> float:
     return math.hypot(dx, dy)
 
 
-function_tests.register("hit.v1", HitTest())
+function_tests.register("hit.v1", HitTest)

@@ -3,7 +3,7 @@
 Frames and units: the assembly is in millimetres (X front, Y left, Z up); the model is in metres
 after scaling, ``m = mm * settings.scale / 1000``, in the same axes. A body sits at its group's
 bounding-box centre; its geoms are placed relative to it. mujoco is imported inside the functions,
-so importing this module stays light.
+so importing this module stays light; it never configures OpenGL (rendering does: ``physics.gl``).
 """
 
 from __future__ import annotations
@@ -364,10 +364,9 @@ def build_model(
     """
     import time
 
-    from prompt2craft.physics.render import configure_gl
+    from prompt2craft.physics.mujoco_import import import_mujoco
 
-    configure_gl()  # MUJOCO_GL must be chosen before mujoco's first import
-    import mujoco
+    mujoco = import_mujoco()  # no OpenGL: a MUJOCO_GL meant for rendering cannot break a build
 
     start = time.perf_counter()
     settings = settings or PhysicsSettings()

@@ -1,114 +1,53 @@
 """Offscreen PNG renders of a craft's MuJoCo model (EGL, else OSMesa; ``RenderError`` otherwise).
 
-MuJoCo picks its OpenGL backend from ``MUJOCO_GL`` once, when ``mujoco`` is first imported.
-``configure_gl`` sets it, if the user did not, before prompt2craft first imports mujoco: ``egl``
-when ``libEGL`` loads, else ``osmesa`` when ``libOSMesa`` loads. A process that imported mujoco
-earlier keeps its backend: rendering then tries it, and any failure becomes a ``RenderError``
-that names the backend tried and the Debian packages to install. Rendering never crashes the
-interpreter and importing this module does not import mujoco.
+The OpenGL backend is chosen here, when rendering, and nowhere else (``physics.gl``): unless the
+user set ``MUJOCO_GL``, ``egl`` when ``libEGL`` loads, else ``osmesa`` when ``libOSMesa`` loads.
+Any failure to render becomes a ``RenderError`` that names the backend tried and the Debian
+packages to install. Rendering never crashes the interpreter and importing this module does not
+import mujoco.
 """
 
 from __future__ import annotations
 
-import ctypes
 import io
-import os
-import sys
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from prompt2craft.assembly import Assembly
 from prompt2craft.errors import ConfigurationError, Prompt2CraftError
+from prompt2craft.physics.gl import PACKAGES, configure_gl, describe_backend, mujoco_for_rendering
 
 if TYPE_CHECKING:
     import mujoco
 
     from prompt2craft.physics.model import CraftModel
 
-PACKAGES = {
-    "egl": "libegl1 libegl-mesa0 libgl1-mesa-dri",
-    "osmesa": "libosmesa6",
-}
-"""Debian/Ubuntu packages that provide each headless backend (Mesa's software renderer)."""
-
-_LIBRARIES = {
-    "egl": ("libEGL.so.1", "libEGL.so"),
-    "osmesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"),
-}
-
-_CHOSEN: dict[str, str] = {}  # what configure_gl decided, for error messages
-_LATE = "mujoco was imported before prompt2craft could choose a backend"
+__all__ = ["PACKAGES", "RenderError", "configure_gl", "render_png"]
 
 
 class RenderError(Prompt2CraftError, RuntimeError):
     """No OpenGL backend could render offscreen (the message says what was tried and the fix)."""
 
 
-def _loads(backend: str) -> bool:
-    for name in _LIBRARIES[backend]:
-        try:
-            ctypes.CDLL(name)
-        except OSError:
-            continue
-        return True
-    return False
-
-
-def configure_gl() -> str | None:
-    """Choose MuJoCo's OpenGL backend before mujoco is first imported.
-
-    Respects a ``MUJOCO_GL`` the user set. Otherwise, if mujoco is not imported yet, sets it to
-    ``egl`` when ``libEGL`` loads, else ``osmesa`` when ``libOSMesa`` loads, else leaves it
-    unset (simulation works; rendering will raise ``RenderError``). Cheap: a few ``dlopen``.
-
-    Returns:
-        The backend in effect (``MUJOCO_GL``), or None when unset.
-    """
-    current = os.environ.get("MUJOCO_GL")
-    if current is not None or _CHOSEN:
-        return current
-    if "mujoco" in sys.modules:
-        _CHOSEN["late"] = _LATE
-        return None
-    for backend in ("egl", "osmesa"):
-        if _loads(backend):
-            os.environ["MUJOCO_GL"] = backend
-            _CHOSEN["backend"] = backend
-            return backend
-    _CHOSEN["backend"] = ""
-    return None
-
-
-def _backend_description() -> str:
-    value = os.environ.get("MUJOCO_GL")
-    if value is None:
-        late = f"; {_LATE}" if _CHOSEN.get("late") else ""
-        return f"MUJOCO_GL unset (MuJoCo's default GLFW backend, which needs a display{late})"
-    origin = "chosen by prompt2craft" if _CHOSEN.get("backend") == value else "set in the process"
-    return f"MUJOCO_GL={value!r} ({origin})"
-
-
 def _render_error(what: str, error: BaseException) -> RenderError:
     packages = " ".join(PACKAGES.values())
     return RenderError(
-        f"offscreen rendering failed: {what} with {_backend_description()}: "
+        f"offscreen rendering failed: {what} with {describe_backend()}: "
         f"{type(error).__name__}: {str(error).strip().rstrip('.')}. "
         "Install Mesa's headless backends "
         f"(`apt-get install --no-install-recommends {packages}`) and set MUJOCO_GL=egl "
         f"(packages {PACKAGES['egl']}) or MUJOCO_GL=osmesa (package {PACKAGES['osmesa']}) "
-        "before mujoco is first imported: a process that already imported mujoco cannot "
-        "switch backends."
+        "before mujoco is first imported: a process whose own code imported mujoco first "
+        "cannot switch backends."
     )
 
 
 def _import_mujoco() -> Any:
-    configure_gl()
     try:
-        import mujoco
-    except Exception as error:  # an invalid MUJOCO_GL makes the import itself fail
-        raise _render_error("importing mujoco", error) from error
-    return mujoco
+        return mujoco_for_rendering()
+    except Exception as error:  # e.g. an invalid MUJOCO_GL makes loading the GL context fail
+        raise _render_error("loading MuJoCo's OpenGL backend", error) from error
 
 
 def render_png(

@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from prompt2craft.physics.simulation import FunctionTest, Outcome, Simulation
+from prompt2craft.physics.function_test import FunctionTest, Outcome
+from prompt2craft.physics.simulation import Simulation
 from prompt2craft.registry import function_tests
 
 
@@ -45,6 +46,16 @@ class RollingTest(FunctionTest):
         self.min_turns = min_turns
         self.min_distance_m = min_distance_m
         self.max_veer = max_veer
+
+    def describe(self) -> str:
+        """The prompt's sentence, with this test's rotations and distance."""
+        turns = "one full rotation" if self.min_turns == 1 else f"{self.min_turns:g} full rotations"
+        return (
+            "A forward (+X) force pushes the part with the most connections; every part with "
+            f"exec_function true must turn at least {turns}, and the craft must travel at "
+            f"least {self.min_distance_m:g} m forward (in simulation, where the craft is scaled "
+            "x10) without veering to the side."
+        )
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
         assembly = sim.craft.assembly
@@ -94,7 +105,7 @@ class RollingTest(FunctionTest):
         if slow:
             listed = ", ".join(f"'{name}' {turns[name]:.2f}" for name in slow)
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.rolling.not_enough_rotation",
                 message=(
                     f"Pushed forward, the function parts did not turn enough: {listed} "
@@ -107,7 +118,7 @@ class RollingTest(FunctionTest):
             )
         if forward < self.min_distance_m:
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.rolling.not_enough_distance",
                 message=(
                     f"Pushed forward with {self.force:.0f} N, the craft travelled only "
@@ -118,7 +129,7 @@ class RollingTest(FunctionTest):
             )
         if drift > self.max_veer * forward:
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.rolling.veered",
                 message=(
                     f"The craft veered: {drift:.2f} m sideways over {forward:.2f} m forward "
@@ -127,7 +138,7 @@ class RollingTest(FunctionTest):
                 ),
                 measurements=measurements,
             )
-        return Outcome(success=True, measurements=measurements)
+        return Outcome(ok=True, measurements=measurements)
 
 
 def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
@@ -145,4 +156,6 @@ def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
     return axis * angle
 
 
-function_tests.register("rolling.v1", RollingTest())
+RollingTest.description = RollingTest().describe()  # with the default options
+
+function_tests.register("rolling.v1", RollingTest)

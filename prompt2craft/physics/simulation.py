@@ -1,4 +1,4 @@
-"""Running a function test: the simulation loop, the shared failure conditions and the test API.
+"""The simulation of a craft under a function test, and the failure conditions every test shares.
 
 Every function test runs through ``Simulation.step``, which watches the conditions shared by all
 tests (paper, "Physics simulation"), in this order of precedence:
@@ -10,40 +10,31 @@ tests (paper, "Physics simulation"), in this order of precedence:
 2. ``physics.separated``: two parts joined by a NON_FIXED connection (fixed ones are one rigid
    body) are farther apart than ``FailureLimits.separation_mm`` (craft scale) at a check. The
    distance is between their real geoms (contacts count as 0).
-
-The conditions are checked every ``FailureLimits.check_every`` steps (50 ms at 500 Hz): a
-divergence is caught within a few steps, a part that tips or falls stays on the ground far
-longer than that.
 3. ``physics.ground_contact``: a part that was not touching the ground at the start (farther
    than ``FailureLimits.ground_mm``) touches it later.
 
-A test is a ``FunctionTest`` subclass with hooks called in this order: ``customize`` (add bodies
-to the spec), ``initialize`` (after compile), then per step ``before_step`` / ``after_step``, and
-``evaluate`` at the end; or a plain function registered with ``@function_test`` that drives the
-``Simulation`` itself. The random state is always passed in, never global.
+The conditions are checked every ``FailureLimits.check_every`` steps (50 ms at 500 Hz): a
+divergence is caught within a few steps, a part that tips or falls stays on the ground far
+longer than that. A shared failure ends the run (``_Stop``); the physics stage
+(``physics.stage.run_function_test``) turns it into the result. The tests themselves are
+``physics.function_test.FunctionTest`` subclasses or plain functions that drive a ``Simulation``.
 """
 
 from __future__ import annotations
 
-import copy
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
-from prompt2craft.assembly import Assembly
-from prompt2craft.errors import ConfigurationError
-from prompt2craft.reports import Failure, StageReport
+from prompt2craft.reports import Failure
 
 if TYPE_CHECKING:
     import mujoco
 
     from prompt2craft.physics.model import CraftModel
-    from prompt2craft.physics.settings import PhysicsSettings
 
 
 @dataclass(frozen=True)
@@ -72,47 +63,6 @@ class _Stop(Exception):
     def __init__(self, failure: Failure) -> None:
         super().__init__(failure.message)
         self.failure = failure
-
-
-class Outcome(BaseModel):
-    """What a function test decided: success, a code, a message for the LLM and measurements."""
-
-    model_config = ConfigDict(frozen=True)
-
-    success: bool
-    code: str = ""
-    message: str = ""
-    measurements: dict[str, Any] = Field(default_factory=dict)
-
-
-class FunctionResult(BaseModel):
-    """The result of one function test on one craft.
-
-    Attributes:
-        test: The registered test name.
-        success: True when the craft performed the function and no shared failure occurred.
-        report: The physics stage report (a failure with its code and message when not
-            successful; the measurements either way).
-        simulated_s: Simulated time (s).
-        wall_s: Wall time of the run (s), model building included.
-        build_s: Wall time of building and compiling the model (s).
-        loop_s: Wall time of the test's run: its hooks and every step (s).
-    """
-
-    model_config = ConfigDict(frozen=True)
-
-    test: str
-    success: bool
-    report: StageReport
-    simulated_s: float
-    wall_s: float
-    build_s: float = 0.0
-    loop_s: float = 0.0
-
-    @property
-    def measurements(self) -> dict[str, Any]:
-        """What the test measured (also in ``report.measurements``)."""
-        return self.report.measurements
 
 
 @dataclass
@@ -406,159 +356,3 @@ class Simulation:
                         details={"parts": [first, second], "gap_mm": round(gap_mm, 3)},
                     )
                 )
-
-
-class FunctionTest:
-    """Base class of physics function tests (register with ``function_tests.register``).
-
-    Hooks, in the order they are called (override what you need):
-
-    1. ``customize(spec, parts)`` — before compiling: add bodies, sites, a mocap driver.
-    2. ``initialize(sim, rng)`` — after compiling, at t = 0.
-    3. per step: ``before_step(sim, rng)`` (apply forces), the step, ``after_step(sim)``.
-    4. ``evaluate(sim) -> Outcome`` — after ``duration_s`` of simulated time.
-
-    Attributes:
-        name: Base name of the test (``rolling``); codes are ``physics.<name>.<reason>``.
-        duration_s: Simulated time (s).
-    """
-
-    name: ClassVar[str] = "custom"
-    duration_s: float = 2.0
-
-    def customize(self, spec: mujoco.MjSpec, parts: Any) -> None:
-        """Add to the model before it is compiled (default: nothing)."""
-
-    def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
-        """Prepare at t = 0 (default: nothing)."""
-
-    def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
-        """Act before each step, e.g. apply forces (default: nothing)."""
-
-    def after_step(self, sim: Simulation) -> None:
-        """Measure after each step (default: nothing)."""
-
-    def evaluate(self, sim: Simulation) -> Outcome:
-        """Decide success at the end."""
-        raise NotImplementedError
-
-    def run(self, sim: Simulation, rng: np.random.Generator) -> Outcome:
-        """Call the hooks in order (the runner calls this after ``customize``)."""
-        self.initialize(sim, rng)
-        for _ in range(max(0, round(self.duration_s / sim.model.opt.timestep))):
-            self.before_step(sim, rng)
-            sim.step()
-            self.after_step(sim)
-        return self.evaluate(sim)
-
-
-class _FunctionStyleTest(FunctionTest):
-    """A plain function ``fn(sim, rng) -> Outcome | bool`` wrapped as a FunctionTest."""
-
-    def __init__(self, function: Callable[..., Any], name: str) -> None:
-        self.function = function
-        self.name = name  # type: ignore[misc]
-        self.__doc__ = function.__doc__
-
-    def run(self, sim: Simulation, rng: np.random.Generator) -> Outcome:
-        result = self.function(sim, rng)
-        if isinstance(result, Outcome):
-            return result
-        if isinstance(result, bool):
-            return Outcome(success=result, code="" if result else f"physics.{self.name}.failed")
-        raise ConfigurationError(
-            f"function test {self.name!r} returned {type(result).__name__}; return an Outcome "
-            f"or a bool"
-        )
-
-
-def function_test(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Register a plain function as a function test: ``@function_test("tips_over.v1")``.
-
-    The function receives ``(sim, rng)`` after the model is built, drives the simulation itself
-    (``sim.apply_force``, ``sim.step``, ``sim.run``) and returns an ``Outcome`` (or a bool). The
-    shared failure conditions are checked on every step as for class-based tests.
-    """
-    from prompt2craft.registry import function_tests, split_version
-
-    def decorator(function: Callable[..., Any]) -> Callable[..., Any]:
-        test = _FunctionStyleTest(function, split_version(name)[0])
-        function_tests.register(name, test, origin=f"{function.__module__}:{function.__qualname__}")
-        return function
-
-    return decorator
-
-
-def run_function_test(
-    test: str | FunctionTest,
-    assembly: Assembly,
-    *,
-    settings: PhysicsSettings | None = None,
-    limits: FailureLimits | None = None,
-    seed: int = 0,
-) -> FunctionResult:
-    """Simulate ``assembly`` under a function test and judge it.
-
-    Args:
-        test: A registered test name (``"rolling"``) or a ``FunctionTest`` object.
-        assembly: The posed craft (from placement).
-        settings: Physics settings (paper defaults).
-        limits: Thresholds of the shared failure conditions.
-        seed: Seed of the random state passed to the test (same seed, same verdict).
-    """
-    from prompt2craft.physics.model import CraftModelError, build_model
-    from prompt2craft.registry import function_tests
-
-    if isinstance(test, str):
-        entry = function_tests.entry(test)
-        name, chosen = entry.name, entry.obj
-    else:
-        name, chosen = test.name, test
-    runner: FunctionTest = copy.copy(chosen)  # a run keeps its state on its own copy
-    start = time.perf_counter()
-    try:
-        craft = build_model(assembly, settings, customize=runner.customize)
-    except CraftModelError as error:  # e.g. holes the convex decomposition does not support
-        failure = Failure(
-            code="physics.model_error",
-            message=(
-                f"The craft cannot be simulated: {error}. Holes are supported in cuboids (any "
-                f"number, not overlapping) and along a cylinder's own axis (one per cylinder)."
-            ),
-            details={"error": str(error)},
-        )
-        wall = time.perf_counter() - start
-        report = StageReport(stage="physics", failures=(failure,), duration_s=wall)
-        return FunctionResult(test=name, success=False, report=report, simulated_s=0.0, wall_s=wall)
-    sim = Simulation(craft, craft.make_data(), limits or FailureLimits())
-    rng = np.random.default_rng(seed)
-    loop_start = time.perf_counter()
-    try:
-        outcome = runner.run(sim, rng)
-        failures = () if outcome.success else (_outcome_failure(outcome, name),)
-        measurements = dict(outcome.measurements)
-    except _Stop as stop:
-        failures, measurements = (stop.failure,), {}
-    loop = time.perf_counter() - loop_start
-    measurements.update(test=name, simulated_s=round(sim.time_s, 6), steps=sim.steps)
-    wall = time.perf_counter() - start
-    report = StageReport(
-        stage="physics", failures=failures, measurements=measurements, duration_s=wall
-    )
-    return FunctionResult(
-        test=name,
-        success=not failures,
-        report=report,
-        simulated_s=sim.time_s,
-        wall_s=wall,
-        build_s=craft.build_s,
-        loop_s=loop,
-    )
-
-
-def _outcome_failure(outcome: Outcome, test: str) -> Failure:
-    return Failure(
-        code=outcome.code or f"physics.{test}.failed",
-        message=outcome.message or f"The craft failed the {test} test.",
-        details=dict(outcome.measurements),
-    )

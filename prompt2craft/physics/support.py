@@ -6,7 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from prompt2craft.physics.simulation import FunctionTest, Outcome, Simulation
+from prompt2craft.physics.function_test import FunctionTest, Outcome
+from prompt2craft.physics.simulation import Simulation
 from prompt2craft.registry import function_tests
 
 
@@ -39,6 +40,14 @@ class SupportTest(FunctionTest):
         self.duration_s = duration_s
         self.settle_s = settle_s
         self.max_displacement_m = max_displacement_m
+
+    def describe(self) -> str:
+        """The prompt's sentence, with this test's displacement limit."""
+        return (
+            "A downward force is pushed continuously on the top surfaces of the parts with "
+            "exec_function true; every part and the whole craft must move less than "
+            f"{self.max_displacement_m * 100:g} cm."
+        )
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
         assembly = sim.craft.assembly
@@ -86,7 +95,7 @@ class SupportTest(FunctionTest):
         moved = float(self.worst[worst_index])
         if moved >= self.max_displacement_m or self.craft_worst >= self.max_displacement_m:
             return Outcome(
-                success=False,
+                ok=False,
                 code="physics.support.moved",
                 message=(
                     f"Under {self.force_n:g} N pushed down on the top of "
@@ -98,7 +107,9 @@ class SupportTest(FunctionTest):
                 ),
                 measurements=measurements,
             )
-        return Outcome(success=True, measurements=measurements)
+        return Outcome(ok=True, measurements=measurements)
 
 
-function_tests.register("support.v1", SupportTest())
+SupportTest.description = SupportTest().describe()  # with the default options
+
+function_tests.register("support.v1", SupportTest)

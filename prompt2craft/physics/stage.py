@@ -1,0 +1,190 @@
+"""The physics stage: simulate a posed craft under one function test and judge it.
+
+``run_function_test(test, assembly)`` builds the MuJoCo model (``physics.model``), runs the
+test's hooks through a ``Simulation`` (which watches the shared failure conditions) and returns a
+``FunctionResult`` whose report is the physics stage's ``StageReport``.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from prompt2craft.assembly import Assembly
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.physics.function_test import FunctionTest, Outcome
+from prompt2craft.physics.simulation import FailureLimits, Simulation, _Stop
+from prompt2craft.registry import SPEC_ATTRIBUTE, function_tests, split_version, to_config
+from prompt2craft.reports import Failure, StageReport
+
+if TYPE_CHECKING:
+    from prompt2craft.physics.settings import PhysicsSettings
+
+
+class FunctionResult(BaseModel):
+    """The result of one function test on one craft.
+
+    Attributes:
+        test: The test: its registered name with the version (``rolling.v1``), or the ``name``
+            of a test object made by hand.
+        ok: True when the craft performed the function and no shared failure occurred.
+        report: The physics stage report (a failure with its code and message when not ``ok``;
+            the measurements either way).
+        simulated_s: Simulated time (s).
+        wall_s: Wall time of the run (s), model building included.
+        build_s: Wall time of building and compiling the model (s).
+        loop_s: Wall time of the test's run: its hooks and every step (s).
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    test: str
+    ok: bool
+    report: StageReport
+    simulated_s: float
+    wall_s: float
+    build_s: float = 0.0
+    loop_s: float = 0.0
+
+    @property
+    def measurements(self) -> dict[str, Any]:
+        """What the test measured (also in ``report.measurements``)."""
+        return self.report.measurements
+
+
+TestSpec = Any
+"""A function test as a caller names it: a registered name (``"rolling"``, ``"rolling.v1"``), a
+spec ``{"type": name, **options}`` or a ``FunctionTest`` object."""
+
+
+def fresh_test(test: TestSpec) -> tuple[FunctionTest, str]:
+    """A new test object for one run, and the name the result gives it.
+
+    A name or a spec is built by ``function_tests.build`` for every run: a run keeps its state
+    on its test object (hooks set attributes on ``self``), so no two runs may share one, and a
+    registered test is a factory, never an instance. A ``FunctionTest`` object is never run
+    itself, for the same reason: one built from a spec is rebuilt from its own class with the
+    options of its ``to_config()`` (what a config file would make; a test registered under the
+    same name since then does not change it), and one made by hand, which has no spec, is run on
+    a ``copy.copy`` (its ``__init__`` attributes are shared with the original, so a hook must
+    create the run's state rather than mutate what ``__init__`` made).
+
+    Raises:
+        UnknownComponentError: no test of that name.
+        ConfigurationError: options the test does not take, or ``test`` of an unsupported type.
+    """
+    if isinstance(test, str | dict):
+        built = function_tests.build(test)
+        if not isinstance(built, FunctionTest):
+            raise ConfigurationError(
+                f"function test {test!r} built a {type(built).__name__}, not a FunctionTest"
+            )
+        return built, to_config(built)["type"]
+    if not isinstance(test, FunctionTest):
+        raise ConfigurationError(
+            f"a function test is a registered name ('rolling'), a spec {{'type': 'rolling', "
+            f"'min_turns': 2}} or a FunctionTest object; got {type(test).__name__}"
+        )
+    if isinstance(getattr(test, SPEC_ATTRIBUTE, None), dict):
+        spec = to_config(test)
+        options = {key: value for key, value in spec.items() if key != "type"}
+        runner = type(test)(**options)
+        object.__setattr__(runner, SPEC_ATTRIBUTE, spec)
+        return runner, str(spec["type"])
+    return copy.copy(test), test.name
+
+
+def run_function_test(
+    test: TestSpec,
+    assembly: Assembly,
+    *,
+    settings: PhysicsSettings | None = None,
+    limits: FailureLimits | None = None,
+    seed: int = 0,
+) -> FunctionResult:
+    """Simulate ``assembly`` under a function test and judge it.
+
+    Args:
+        test: A registered test name (``"rolling"``: its latest version), a spec
+            (``{"type": "rolling", "min_turns": 2}``) or a ``FunctionTest`` object; every run
+            works on its own new test object (see ``fresh_test``).
+        assembly: The posed craft (from placement).
+        settings: Physics settings (paper defaults).
+        limits: Thresholds of the shared failure conditions.
+        seed: Seed of the random state passed to the test (same seed, same verdict).
+
+    Returns:
+        The ``FunctionResult``; a craft that fails is a result with ``ok`` False, never an
+        exception.
+
+    Raises:
+        UnknownComponentError: no test of that name.
+        ConfigurationError: a bad spec, or a test that returns something other than an outcome.
+    """
+    from prompt2craft.physics.model import CraftModelError, build_model
+
+    runner, name = fresh_test(test)
+    start = time.perf_counter()
+    try:
+        craft = build_model(assembly, settings, customize=runner.customize)
+    except CraftModelError as error:  # e.g. holes the convex decomposition does not support
+        failure = Failure(
+            code="physics.model_error",
+            message=(
+                f"The craft cannot be simulated: {error}. Holes are supported in cuboids (any "
+                f"number, not overlapping) and along a cylinder's own axis (one per cylinder)."
+            ),
+            details={"error": str(error)},
+        )
+        wall = time.perf_counter() - start
+        report = StageReport(stage="physics", failures=(failure,), duration_s=wall)
+        return FunctionResult(test=name, ok=False, report=report, simulated_s=0.0, wall_s=wall)
+    sim = Simulation(craft, craft.make_data(), limits or FailureLimits())
+    rng = np.random.default_rng(seed)
+    loop_start = time.perf_counter()
+    try:
+        outcome = runner.run(sim, rng)
+        if not isinstance(outcome, Outcome):
+            raise ConfigurationError(
+                f"function test {name!r} returned {type(outcome).__name__}; its run/evaluate "
+                f"must return an Outcome"
+            )
+        failures = () if outcome.ok else (_outcome_failure(outcome, _base_name(runner, name)),)
+        measurements = dict(outcome.measurements)
+    except _Stop as stop:
+        failures, measurements = (stop.failure,), {}
+    loop = time.perf_counter() - loop_start
+    measurements.update(test=name, simulated_s=round(sim.time_s, 6), steps=sim.steps)
+    wall = time.perf_counter() - start
+    report = StageReport(
+        stage="physics", failures=failures, measurements=measurements, duration_s=wall
+    )
+    return FunctionResult(
+        test=name,
+        ok=not failures,
+        report=report,
+        simulated_s=sim.time_s,
+        wall_s=wall,
+        build_s=craft.build_s,
+        loop_s=loop,
+    )
+
+
+def _base_name(runner: FunctionTest, name: str) -> str:
+    """The ``<name>`` of default codes: the test's own, else (a class that kept the default
+    ``custom``) the registered base name."""
+    if type(runner).name != FunctionTest.name:
+        return runner.name
+    return split_version(name)[0]
+
+
+def _outcome_failure(outcome: Outcome, test: str) -> Failure:
+    return Failure(
+        code=outcome.code or f"physics.{test}.failed",
+        message=outcome.message or f"The craft failed the {test} test.",
+        details=dict(outcome.measurements),
+    )
