@@ -44,3 +44,31 @@ class PluginLoadError(RegistryError, ImportError):
 
 class LLMError(Prompt2CraftError, RuntimeError):
     """An LLM backend could not produce an answer (not a malformed answer: that is a failure)."""
+
+
+class LLMAuthenticationError(LLMError):
+    """The provider refused the credentials (HTTP 401/403): never retried."""
+
+
+class LLMBadRequestError(LLMError):
+    """The provider refused the request itself (HTTP 400/404/422: model name, parameters)."""
+
+
+class LLMConnectionError(LLMError):
+    """The provider could not be reached (DNS, refused connection, TLS): check the URL."""
+
+
+class LLMRateLimitError(LLMError):
+    """The provider kept answering 429 (rate limit or quota) after every retry."""
+
+
+class LLMTimeoutError(LLMError):
+    """The provider did not answer within the timeout, after every retry."""
+
+
+class LLMServerError(LLMError):
+    """The provider kept failing with HTTP 5xx after every retry."""
+
+
+class NetworkGuardError(LLMError):
+    """A network LLM call was refused by the guard (tests allow only the loopback server)."""

@@ -1,5 +1,10 @@
-"""Test-session set-up: choose MuJoCo's OpenGL backend before any test imports mujoco."""
+"""Test-session set-up: only loopback LLM calls; MuJoCo's OpenGL backend before mujoco loads."""
+
+import os
 
 from prompt2craft.physics.render import configure_gl
+
+# The network guard: a test can reach an LLM only on the loopback server it starts itself.
+os.environ.setdefault("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
 
 configure_gl()  # MUJOCO_GL is read once, at mujoco's first import

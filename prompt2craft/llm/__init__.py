@@ -1,4 +1,4 @@
-"""LLM backends: the request/response contract, and resolving a backend from a name."""
+"""LLM backends: the request/response contract, and making a backend from a name or model string."""
 
 from __future__ import annotations
 
@@ -9,19 +9,26 @@ from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
 __all__ = ["LLMBackend", "LLMRequest", "LLMResponse", "get_backend"]
 
 
-def get_backend(spec: str | LLMBackend, **options: Any) -> LLMBackend:
-    """A backend from a registered name (``"offline"``, ``"replay.v1"``) or a live object.
+def get_backend(spec: Any = "offline", **options: Any) -> Any:
+    """A backend from a registered name, a spec dict, a live object, or a litellm model string.
 
-    ``"name:model"`` passes ``model=...`` to the backend's factory (for provider backends).
+    A string with a ``/`` is a litellm model (``"openai/o4-mini-2025-04-16"``,
+    ``"anthropic/claude-…"``, ``"ollama/llama3.2-vision"``): registered names never contain one.
+    Otherwise this is ``llm_backends.build(spec, **options)``.
 
     Raises:
         UnknownComponentError: the name is not registered (lists the registered backends).
+        ConfigurationError: an option the backend does not take, or a bad value.
     """
-    if not isinstance(spec, str):
-        return spec
     from prompt2craft.registry import llm_backends
 
-    name, _, model = spec.partition(":")
-    if model:
-        options = {"model": model, **options}
-    return llm_backends.get(name)(**options)
+    if isinstance(spec, str) and "/" in spec:
+        spec = {"type": "litellm", "model": spec}
+    backend = llm_backends.build(spec, **options)
+    if not callable(getattr(backend, "complete", None)):
+        from prompt2craft.errors import ConfigurationError
+
+        raise ConfigurationError(
+            f"{backend!r} is not an LLM backend: it needs complete(request) -> LLMResponse"
+        )
+    return backend

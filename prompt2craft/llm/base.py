@@ -19,6 +19,8 @@ class LLMRequest(BaseModel):
             in the prompt text).
         function: The target function (``hit``, ``support``, ``rolling``).
         attempt: 0 for the first attempt, 1.. for re-prompts (part of any cache key).
+        sample: Index of the independent chain (best-of-N) this request belongs to, 0..N-1
+            (part of any cache key).
         seed: Sampling seed, forwarded where the provider supports it.
     """
 
@@ -28,11 +30,24 @@ class LLMRequest(BaseModel):
     category: str | None = None
     function: str | None = None
     attempt: int = 0
+    sample: int = 0
     seed: int | None = None
 
 
 class LLMResponse(BaseModel):
-    """What a backend returns: the raw text (untrusted) and why generation stopped."""
+    """What a backend returns: the raw text (untrusted) and why generation stopped.
+
+    Attributes:
+        text: The answer's text, untrusted (empty when the model produced nothing).
+        finish_reason: ``"length"`` means the answer was cut off (truncation: ``llm.truncated``).
+        model: The model that answered, as the provider names it.
+        usage: Token counts where known (``prompt_tokens``, ``completion_tokens``,
+            ``total_tokens``, ``reasoning_tokens``).
+        latency_s: Wall time of the call, retries included (s).
+        cost_usd: Cost of the call in US dollars where the provider's price is known, else None.
+        cached: True when the answer came from a cache, not from the backend.
+        retries: How many times the call was retried (429 / 5xx / timeouts).
+    """
 
     model_config = ConfigDict(frozen=True)
 
@@ -40,6 +55,10 @@ class LLMResponse(BaseModel):
     finish_reason: FinishReason = "stop"
     model: str = ""
     usage: dict[str, int] = Field(default_factory=dict)
+    latency_s: float = 0.0
+    cost_usd: float | None = None
+    cached: bool = False
+    retries: int = 0
 
 
 @runtime_checkable

@@ -1,0 +1,828 @@
+"""The litellm backend: any provider (OpenAI, Anthropic, Gemini, Ollama, …) by one model string."""
+
+from __future__ import annotations
+
+import asyncio
+import copy
+import logging
+import math
+import os
+import random
+import re
+import threading
+import time
+import warnings
+from collections.abc import Iterable, Iterator
+from email.utils import parsedate_to_datetime
+from typing import Any
+
+from prompt2craft.errors import (
+    ConfigurationError,
+    LLMAuthenticationError,
+    LLMBadRequestError,
+    LLMConnectionError,
+    LLMError,
+    LLMRateLimitError,
+    LLMServerError,
+    LLMTimeoutError,
+)
+from prompt2craft.llm.base import FinishReason, LLMRequest, LLMResponse
+from prompt2craft.llm.guard import check_network_llm
+from prompt2craft.registry import llm_backends
+
+logger = logging.getLogger(__name__)
+
+REDACTED = "***"
+"""What a redacted key is replaced with."""
+
+REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high", "xhigh")
+"""Allowed ``reasoning_effort`` values (others can still be sent through ``params``)."""
+
+PROVIDER_KEY_VARIABLES: dict[str, str] = {
+    "openai": "OPENAI_API_KEY",
+    "anthropic": "ANTHROPIC_API_KEY",
+    "gemini": "GEMINI_API_KEY",
+    "mistral": "MISTRAL_API_KEY",
+    "groq": "GROQ_API_KEY",
+    "deepseek": "DEEPSEEK_API_KEY",
+    "xai": "XAI_API_KEY",
+    "openrouter": "OPENROUTER_API_KEY",
+    "together_ai": "TOGETHERAI_API_KEY",
+    "cohere": "COHERE_API_KEY",
+    "azure": "AZURE_API_KEY",
+    "fireworks_ai": "FIREWORKS_AI_API_KEY",
+    "perplexity": "PERPLEXITYAI_API_KEY",
+}
+"""The environment variable litellm reads each provider's key from (the first hint we give)."""
+
+NO_KEY_PLACEHOLDER = "no-key"
+"""Sent as the key to an OpenAI-compatible ``api_base`` when no key is configured at all."""
+
+_DEFAULTS: dict[str, Any] = {
+    "api_base": None,
+    "api_key_env": None,
+    "timeout_s": 600.0,
+    "max_retries": 4,
+    "backoff_s": 1.0,
+    "max_backoff_s": 60.0,
+    "max_tokens": None,
+    "temperature": None,
+    "reasoning_effort": None,
+    "send_seed": False,
+    "params": None,
+}
+
+_RESERVED_PARAMS: dict[str, str] = {
+    "model": "it is the backend's model option",
+    "messages": "they come from the request",
+    "api_key": "give the api_key or api_key_env option (keys never belong in params)",
+    "api_base": "give the api_base option",
+    "base_url": "give the api_base option",
+    "timeout": "give the timeout_s option",
+    "request_timeout": "give the timeout_s option",
+    "max_retries": "give the max_retries option (the backend retries itself)",
+    "num_retries": "give the max_retries option (the backend retries itself)",
+    "stream": "the backend needs the whole answer (streaming is not supported)",
+}
+
+_OPTION_PARAMS = ("max_tokens", "temperature", "reasoning_effort")
+
+_FINISH_REASONS: dict[str, FinishReason] = {
+    "stop": "stop",
+    "end_turn": "stop",
+    "length": "length",
+    "max_tokens": "length",
+    "content_filter": "content_filter",
+    "error": "error",
+}
+
+_RETRYABLE = ("rate_limit", "server", "timeout", "connection")
+
+_ENV_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+# ----------------------------------------------------------------------------- redaction
+
+_secrets: set[str] = set()
+_secrets_lock = threading.Lock()
+
+_PATTERNS: tuple[tuple[re.Pattern[str], str], ...] = (
+    (re.compile(r"\bsk-[A-Za-z0-9_\-*.]{4,}"), REDACTED),  # OpenAI / Anthropic style keys
+    (re.compile(r"\bAIza[0-9A-Za-z_\-]{20,}"), REDACTED),  # Google API keys
+    (re.compile(r"(?i)(\bbearer\s+)[^\s\"',;]+"), r"\1" + REDACTED),
+    (
+        re.compile(
+            r"(?i)(\b(?:api[_-]?key|x-api-key|x-goog-api-key|authorization)[\"']?\s*[:=]\s*[\"']?)"
+            r"(?!bearer\b)[^\s\"',&}]+"
+        ),
+        r"\1" + REDACTED,
+    ),
+    (re.compile(r"([?&](?:key|api_key|token)=)[^&\s\"']+"), r"\1" + REDACTED),
+    (re.compile(r"(://)[^/\s:@]+:[^/\s@]+@"), r"\1" + REDACTED + "@"),  # user:password@host
+)
+
+
+def _remember_secret(secret: str | None) -> None:
+    if secret and len(secret) >= 6:
+        with _secrets_lock:
+            _secrets.add(secret)
+
+
+def _current_secrets(extra: Iterable[str] = ()) -> list[str]:
+    with _secrets_lock:
+        found = set(_secrets)
+    for name in PROVIDER_KEY_VARIABLES.values():
+        value = os.environ.get(name)
+        if value and len(value) >= 6:
+            found.add(value)
+    found.update(s for s in extra if s and len(s) >= 6)
+    return sorted(found, key=len, reverse=True)  # longest first: no partial leftovers
+
+
+def redact(text: str, secrets: Iterable[str] = (), *, patterns: bool = True) -> str:
+    """``text`` with every known API key (and anything shaped like one) replaced by ``***``.
+
+    Args:
+        text: Any message, exception text or log line.
+        secrets: Further exact strings to hide (keys given to backends and the values of the
+            providers' key variables are always hidden).
+        patterns: Also hide key-shaped text (``sk-...``, ``Bearer ...``, ``api_key=...``);
+            False hides only exact known keys (used for model answers).
+    """
+    if not isinstance(text, str):
+        text = str(text)
+    for secret in _current_secrets(secrets):
+        text = text.replace(secret, REDACTED)
+    if patterns:
+        for pattern, replacement in _PATTERNS:
+            text = pattern.sub(replacement, text)
+    return text
+
+
+class _RedactingFilter(logging.Filter):
+    """Redacts keys from every record of the logger it is attached to (message and traceback)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        try:
+            message = record.getMessage()
+        except Exception:  # a malformed record is not ours to fix
+            return True
+        cleaned = redact(message)
+        if cleaned != message:
+            record.msg, record.args = cleaned, None
+        if record.exc_info:
+            record.exc_text = redact(logging.Formatter().formatException(record.exc_info))
+            record.exc_info = None
+        elif record.exc_text:
+            record.exc_text = redact(record.exc_text)
+        return True
+
+
+_FILTERED_LOGGERS = ("LiteLLM", "LiteLLM Router", "LiteLLM Proxy", "litellm", "httpx", "openai")
+_FILTER = _RedactingFilter()
+
+# ----------------------------------------------------------------------------- lazy import
+
+_litellm: Any = None
+_import_lock = threading.Lock()
+
+
+def _load_litellm() -> Any:
+    """Import litellm once (a few seconds), offline, quiet, with key redaction on its loggers."""
+    global _litellm
+    if _litellm is not None:
+        return _litellm
+    with _import_lock:
+        if _litellm is None:
+            # read the model cost map from the installed package, never from the network
+            os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # pydantic warnings at import
+                import litellm
+            # pydantic's "ReadOnly" UserWarnings that some litellm releases emit on first call
+            warnings.filterwarnings("ignore", message=r".*ReadOnly.*", category=UserWarning)
+            litellm.suppress_debug_info = True  # no "Give Feedback / Get Help" banner on stdout
+            if hasattr(litellm, "telemetry"):
+                litellm.telemetry = False
+            for name in (*_FILTERED_LOGGERS, __name__):
+                log = logging.getLogger(name)
+                if _FILTER not in log.filters:
+                    log.addFilter(_FILTER)
+            _litellm = litellm
+    return _litellm
+
+
+# ----------------------------------------------------------------------------- the backend
+
+
+class _Secret:
+    """Holds a key; its repr and str are ``***`` (so ``vars(backend)`` dumps do not show it)."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: str) -> None:
+        self.value = value
+
+    def __repr__(self) -> str:
+        return REDACTED
+
+    __str__ = __repr__
+
+
+class LiteLLMBackend:
+    """Any LLM litellm can reach, named by one model string, with retries and key redaction.
+
+    Args:
+        model: A litellm model string: ``openai/o4-mini-2025-04-16``, ``anthropic/claude-...``,
+            ``gemini/gemini-2.5-pro``, ``ollama/llama3.2``. With ``api_base``, a bare name (or
+            one whose prefix is not a litellm provider) is sent as ``openai/<name>`` to that
+            OpenAI-compatible server.
+        api_base: Base URL of the server (``http://127.0.0.1:8000/v1``); None: the provider's.
+        api_key: The key itself (never shown in ``to_config``, ``repr``, messages or logs).
+        api_key_env: Name of the environment variable holding the key (read at each call).
+            Without either, litellm reads the provider's variable (``OPENAI_API_KEY``, ...).
+        timeout_s: Limit for one try (s); reasoning models can need minutes.
+        max_retries: Further tries after a 429, 5xx, timeout or dropped connection.
+        backoff_s: Wait before the first retry (s); doubled for each further retry.
+        max_backoff_s: Longest wait between tries, ``Retry-After`` included (s).
+        max_tokens: Output token budget, reasoning included for reasoning models (None: the
+            provider's default).
+        temperature: Sampling temperature from 0 to 2 (None: the provider's default).
+        reasoning_effort: One of ``REASONING_EFFORTS`` for reasoning models (None: default).
+        send_seed: Send the request's ``seed`` as ``seed`` (where the provider supports it).
+        params: Further litellm arguments, passed unchanged (``top_p``, ``response_format``,
+            ``drop_params``, ...).
+
+    Raises:
+        ConfigurationError: an option is not allowed (the message says what is).
+    """
+
+    name = "litellm"
+
+    def __init__(
+        self,
+        model: str,
+        *,
+        api_base: str | None = None,
+        api_key: str | None = None,
+        api_key_env: str | None = None,
+        timeout_s: float = 600.0,
+        max_retries: int = 4,
+        backoff_s: float = 1.0,
+        max_backoff_s: float = 60.0,
+        max_tokens: int | None = None,
+        temperature: float | None = None,
+        reasoning_effort: str | None = None,
+        send_seed: bool = False,
+        params: dict[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(model, str) or not model.strip() or any(c.isspace() for c in model):
+            raise ConfigurationError(
+                f"litellm model must be a non-empty model string without spaces, such as "
+                f"'openai/gpt-4o' or 'anthropic/claude-sonnet-4-5'; got {model!r}"
+            )
+        if api_base is not None and (
+            not isinstance(api_base, str) or not re.match(r"^https?://[^/\s]+", api_base.strip())
+        ):
+            shown = redact(api_base) if isinstance(api_base, str) else repr(api_base)
+            raise ConfigurationError(
+                f"litellm api_base must be an http:// or https:// URL such as "
+                f"'http://127.0.0.1:8000/v1'; got {shown!r}"
+            )
+        if api_key is not None and (not isinstance(api_key, str) or not api_key.strip()):
+            raise ConfigurationError("litellm api_key must be a non-empty string (or None)")
+        if api_key_env is not None and (
+            not isinstance(api_key_env, str) or not _ENV_NAME.match(api_key_env)
+        ):
+            raise ConfigurationError(
+                f"litellm api_key_env must be the NAME of an environment variable (letters, "
+                f"digits, '_'), such as 'OPENAI_API_KEY'; got {redact(str(api_key_env))!r}"
+            )
+        if api_key is not None and api_key_env is not None:
+            raise ConfigurationError(
+                "litellm takes api_key or api_key_env, not both: give the key itself or the "
+                "name of the variable holding it"
+            )
+        self.model = model.strip()
+        self.api_base = api_base.strip().rstrip("/") if api_base is not None else None
+        self._api_key = _Secret(api_key) if api_key is not None else None
+        _remember_secret(api_key)
+        self.api_key_env = api_key_env
+        self.timeout_s = _number("timeout_s", timeout_s, minimum=0.0, exclusive=True)
+        self.max_retries = _integer("max_retries", max_retries, minimum=0)
+        self.backoff_s = _number("backoff_s", backoff_s, minimum=0.0)
+        self.max_backoff_s = _number("max_backoff_s", max_backoff_s, minimum=0.0)
+        self.max_tokens = None if max_tokens is None else _integer("max_tokens", max_tokens, 1)
+        self.temperature = (
+            None
+            if temperature is None
+            else _number("temperature", temperature, minimum=0.0, maximum=2.0)
+        )
+        if reasoning_effort is not None and reasoning_effort not in REASONING_EFFORTS:
+            raise ConfigurationError(
+                f"litellm reasoning_effort must be one of {', '.join(REASONING_EFFORTS)} (or "
+                f"None for the provider's default); got {reasoning_effort!r}. Other values can "
+                f"be sent with params={{'reasoning_effort': ...}}"
+            )
+        self.reasoning_effort = reasoning_effort
+        if not isinstance(send_seed, bool):
+            raise ConfigurationError(f"litellm send_seed must be True or False; got {send_seed!r}")
+        self.send_seed = send_seed
+        self.params = self._check_params(params)
+        self._resolved_model: str | None = None
+
+    def _check_params(self, params: dict[str, Any] | None) -> dict[str, Any]:
+        if params is None:
+            return {}
+        if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
+            raise ConfigurationError(
+                f"litellm params must be a dict of litellm argument names to values, such as "
+                f"{{'top_p': 0.9}}; got {type(params).__name__}"
+            )
+        for key in params:
+            if key in _RESERVED_PARAMS:
+                raise ConfigurationError(
+                    f"litellm params may not set {key!r}: {_RESERVED_PARAMS[key]}"
+                )
+        for key in _OPTION_PARAMS:
+            if key in params and getattr(self, key) is not None:
+                raise ConfigurationError(
+                    f"litellm {key} is given twice (as the option and in params): give one"
+                )
+        if "seed" in params and self.send_seed:
+            raise ConfigurationError(
+                "litellm params sets 'seed' and send_seed=True sends the request's seed: choose one"
+            )
+        return dict(params)
+
+    # ------------------------------------------------------------------ description
+
+    def to_config(self) -> dict[str, Any]:
+        """``{"type": "litellm.v1", "model": ..., <every non-default option>}``, never the key."""
+        config: dict[str, Any] = {"type": "litellm.v1", "model": self.model}
+        for option, default in _DEFAULTS.items():
+            value = self.params if option == "params" else getattr(self, option)
+            if option == "params":
+                if value:
+                    config["params"] = copy.deepcopy(value)
+            elif value != default:
+                config[option] = value
+        return config
+
+    def __repr__(self) -> str:
+        options = {k: v for k, v in self.to_config().items() if k != "type"}
+        if self._api_key is not None:
+            options["api_key"] = REDACTED
+        text = ", ".join(f"{name}={value!r}" for name, value in options.items())
+        return redact(f"LiteLLMBackend({text})")
+
+    # ------------------------------------------------------------------ calls
+
+    def complete(self, request: LLMRequest) -> LLMResponse:
+        """Answer one request with ``litellm.completion`` (retrying 429, 5xx, timeouts).
+
+        Raises:
+            NetworkGuardError: the network guard refuses this call (nothing was sent).
+            LLMAuthenticationError: the key is missing or refused (not retried).
+            LLMBadRequestError: the provider refused the request, e.g. the model name or a
+                parameter (not retried).
+            LLMConnectionError, LLMTimeoutError, LLMRateLimitError, LLMServerError: still
+                failing after ``max_retries`` retries.
+            LLMError: any other failure.
+        """
+        key = self._before_call()
+        litellm = _load_litellm()
+        kwargs = self._prepare(request, litellm, key)
+        attempts = _Attempts(self)
+        while True:
+            try:
+                raw = litellm.completion(**kwargs)
+            except Exception as error:
+                outcome = attempts.failed(error)
+            else:
+                return self._response(raw, attempts, litellm)
+            if isinstance(outcome, LLMError):
+                raise outcome from None  # outside the handler: litellm's exception is dropped
+            time.sleep(outcome)
+
+    async def acomplete(self, request: LLMRequest) -> LLMResponse:
+        """Answer one request with ``litellm.acompletion``; see ``complete`` (same errors)."""
+        key = self._before_call()
+        litellm = _litellm if _litellm is not None else await asyncio.to_thread(_load_litellm)
+        kwargs = self._prepare(request, litellm, key)
+        attempts = _Attempts(self)
+        while True:
+            try:
+                raw = await litellm.acompletion(**kwargs)
+            except Exception as error:
+                outcome = attempts.failed(error)
+            else:
+                return self._response(raw, attempts, litellm)
+            if isinstance(outcome, LLMError):
+                raise outcome from None
+            await asyncio.sleep(outcome)
+
+    def _before_call(self) -> str | None:
+        """The guard's check and the key, before litellm is even imported (nothing is sent).
+
+        Raises:
+            NetworkGuardError: the guard refuses the call.
+            LLMAuthenticationError: ``api_key_env`` names an unset variable.
+        """
+        check_network_llm(self.model, self.api_base)
+        return self._key()
+
+    def _prepare(self, request: LLMRequest, litellm: Any, key: str | None) -> dict[str, Any]:
+        """litellm's keyword arguments for one request."""
+        model = self._litellm_model(litellm)
+        kwargs: dict[str, Any] = {
+            "model": model,
+            "messages": copy.deepcopy(list(request.messages)),
+            "timeout": self.timeout_s,
+            "max_retries": 0,  # the backend's own loop retries; litellm's needs tenacity
+        }
+        if self.api_base is not None:
+            kwargs["api_base"] = self.api_base
+        if (
+            key is None
+            and self.api_base is not None
+            and model.startswith("openai/")
+            and not os.environ.get("OPENAI_API_KEY")
+        ):
+            key = NO_KEY_PLACEHOLDER  # local OpenAI-compatible servers often need none
+        if key is not None:
+            kwargs["api_key"] = key
+        for option in _OPTION_PARAMS:
+            value = getattr(self, option)
+            if value is not None:
+                kwargs[option] = value
+        if self.send_seed and request.seed is not None:
+            kwargs["seed"] = request.seed
+        kwargs.update(copy.deepcopy(self.params))
+        return kwargs
+
+    def _litellm_model(self, litellm: Any) -> str:
+        if self._resolved_model is None:
+            model = self.model
+            if self.api_base is not None:
+                provider, _, rest = model.partition("/")
+                if not rest or provider not in litellm.provider_list:
+                    model = f"openai/{model}"
+            self._resolved_model = model
+        return self._resolved_model
+
+    def _key(self) -> str | None:
+        if self._api_key is not None:
+            return self._api_key.value
+        if self.api_key_env is not None:
+            value = os.environ.get(self.api_key_env, "").strip()
+            if not value:
+                raise LLMAuthenticationError(
+                    f"{self._where()}: api_key_env={self.api_key_env!r} names an environment "
+                    f"variable that is not set or empty: set {self.api_key_env} to the key "
+                    f"(nothing was sent)"
+                )
+            _remember_secret(value)
+            return value
+        return None
+
+    def _response(self, raw: Any, attempts: _Attempts, litellm: Any) -> LLMResponse:
+        try:
+            choices = _get(raw, "choices") or []
+            choice = choices[0] if choices else None
+            message = _get(choice, "message")
+            content = _get(message, "content")
+            text = (
+                content if isinstance(content, str) else ("" if content is None else str(content))
+            )
+            finish = _finish_reason(_get(choice, "finish_reason")) if choice else "other"
+            usage = _usage(_get(raw, "usage"))
+            model = _get(raw, "model")
+        except Exception as error:
+            raise LLMError(
+                f"{self._where()}: the answer could not be read ({type(error).__name__}: "
+                f"{redact(str(error))})"
+            ) from None
+        return LLMResponse(
+            text=redact(text, patterns=False),
+            finish_reason=finish,
+            model=str(model) if model else self.model,
+            usage=usage,
+            latency_s=time.perf_counter() - attempts.start,
+            cost_usd=_cost(litellm, raw),
+            cached=False,
+            retries=attempts.failures,
+        )
+
+    # ------------------------------------------------------------------ retries and errors
+
+    def _delay(self, retry: int, retry_after: float | None) -> float:
+        """Seconds to wait before retry number ``retry`` (0-based)."""
+        if retry_after is not None:
+            return min(max(retry_after, 0.0), self.max_backoff_s)
+        wait = self.backoff_s * 2.0 ** min(retry, 60) * (1.0 + 0.1 * random.random())
+        return min(wait, self.max_backoff_s)
+
+    def _where(self) -> str:
+        target = f"litellm model {self.model!r}"
+        return target + (f" at {redact(self.api_base)}" if self.api_base else "")
+
+    def _key_hint(self) -> str:
+        variable = self._provider_variable()
+        if self._api_key is not None:
+            return (
+                f"check the api_key given, or drop it and set {variable} (or give "
+                f"api_key_env=NAME of the variable holding the key)"
+            )
+        if self.api_key_env is not None:
+            return f"check the key in the environment variable {self.api_key_env}"
+        return f"set {variable} or give api_key_env=NAME of the variable holding the key"
+
+    def _provider_variable(self) -> str:
+        model = self._resolved_model or self.model
+        provider = model.partition("/")[0] if "/" in model else "openai"
+        return PROVIDER_KEY_VARIABLES.get(provider, f"{provider.upper()}_API_KEY")
+
+    def _error(self, kind: str, error: BaseException, tries: int, status: int | None) -> LLMError:
+        detail = redact(_message_of(error))
+        tried = f"{tries} {'try' if tries == 1 else 'tries'}"
+        http = f"HTTP {status}" if status else "no HTTP status"
+        where = self._where()
+        if kind == "auth":
+            return LLMAuthenticationError(
+                f"{where}: the credentials were refused or missing ({http}) after {tried}, not "
+                f"retried: {detail}. To fix: {self._key_hint()}."
+            )
+        if kind == "bad_request":
+            return LLMBadRequestError(
+                f"{where}: the provider refused the request ({http}) after {tried}, not "
+                f"retried: {detail}. Check the model name (a litellm model string such as "
+                f"'openai/gpt-4o', 'anthropic/claude-sonnet-4-5', 'gemini/gemini-2.5-pro') and the "
+                f"parameters (max_tokens, temperature, reasoning_effort, params; "
+                f"params={{'drop_params': True}} lets litellm drop unsupported ones)."
+            )
+        if kind == "rate_limit":
+            return LLMRateLimitError(
+                f"{where}: still rate-limited (HTTP 429) after {tried}: {detail}. Lower the "
+                f"request rate or concurrency, raise max_retries / max_backoff_s, or check the "
+                f"account's quota."
+            )
+        if kind == "timeout":
+            return LLMTimeoutError(
+                f"{where}: no answer within timeout_s={self.timeout_s:g} s, after {tried}: "
+                f"{detail}. Raise timeout_s (reasoning models can need minutes) or check that "
+                f"the server is not overloaded."
+            )
+        if kind == "connection":
+            url = redact(self.api_base) if self.api_base else "the provider's endpoint"
+            fix = (
+                f"check the URL (api_base={url}) and that the server is running"
+                if self.api_base
+                else "check the network, proxy and the provider's status"
+            )
+            return LLMConnectionError(
+                f"{where}: cannot connect to {url} after {tried}: {detail}. To fix: {fix}."
+            )
+        if kind == "server":
+            return LLMServerError(
+                f"{where}: the provider kept failing ({http}) after {tried}: {detail}. Try again "
+                f"later or raise max_retries."
+            )
+        return LLMError(
+            f"{where}: the call failed after {tried} ({type(error).__name__}): {detail}"
+        )
+
+
+class _Attempts:
+    """The retry state of one call, shared by ``complete`` and ``acomplete``."""
+
+    def __init__(self, backend: LiteLLMBackend) -> None:
+        self.backend = backend
+        self.failures = 0
+        self.start = time.perf_counter()
+
+    def failed(self, error: BaseException) -> float | LLMError:
+        """Count a failed try: the seconds to wait before the next, or the error to raise."""
+        self.failures += 1
+        kind, status = _classify(error)
+        backend = self.backend
+        if kind in _RETRYABLE and self.failures <= backend.max_retries:
+            delay = backend._delay(self.failures - 1, _retry_after(error))
+            logger.info(
+                "%s: %s (%s); retry %d of %d in %.2f s",
+                backend._where(),
+                kind.replace("_", " "),
+                redact(_message_of(error))[:300],
+                self.failures,
+                backend.max_retries,
+                delay,
+            )
+            return delay
+        return backend._error(kind, error, self.failures, status)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _number(
+    name: str,
+    value: Any,
+    minimum: float,
+    maximum: float | None = None,
+    *,
+    exclusive: bool = False,
+) -> float:
+    allowed = (
+        f"a number {'above' if exclusive else 'at least'} {minimum:g}"
+        + (f" and at most {maximum:g}" if maximum is not None else "")
+        + (" (s)" if name.endswith("_s") else "")
+    )
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigurationError(f"litellm {name} must be {allowed}; got {value!r}")
+    too_low = value <= minimum if exclusive else value < minimum
+    if too_low or (maximum is not None and value > maximum):
+        raise ConfigurationError(f"litellm {name} must be {allowed}; got {value!r}")
+    return float(value)
+
+
+def _integer(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigurationError(
+            f"litellm {name} must be a whole number ≥ {minimum}; got {value!r}"
+        )
+    return value
+
+
+def _get(obj: Any, name: str) -> Any:
+    if obj is None:
+        return None
+    if isinstance(obj, dict):
+        return obj.get(name)
+    return getattr(obj, name, None)
+
+
+def _finish_reason(value: Any) -> FinishReason:
+    return _FINISH_REASONS.get(str(value).lower(), "other") if value is not None else "other"
+
+
+def _count(value: Any) -> int | None:
+    return value if isinstance(value, int) and not isinstance(value, bool) and value >= 0 else None
+
+
+def _usage(usage: Any) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for name in ("prompt_tokens", "completion_tokens", "total_tokens"):
+        value = _count(_get(usage, name))
+        if value is not None:
+            counts[name] = value
+    reasoning = _count(_get(_get(usage, "completion_tokens_details"), "reasoning_tokens"))
+    if reasoning is None:
+        reasoning = _count(_get(usage, "reasoning_tokens"))
+    if reasoning is not None:
+        counts["reasoning_tokens"] = reasoning
+    return counts
+
+
+def _cost(litellm: Any, raw: Any) -> float | None:
+    try:
+        cost = litellm.completion_cost(completion_response=raw)
+    except Exception:  # unknown model or price: no cost, never a failed call
+        return None
+    if isinstance(cost, (int, float)) and not isinstance(cost, bool) and math.isfinite(cost):
+        return float(cost) if cost >= 0 else None
+    return None
+
+
+def _chain(error: BaseException) -> Iterator[BaseException]:
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen and len(seen) < 20:
+        seen.add(id(current))
+        yield current
+        current = current.__cause__ or current.__context__
+
+
+def _status(error: BaseException) -> int | None:
+    status = getattr(error, "status_code", None)
+    if isinstance(status, int) and not isinstance(status, bool):
+        return status
+    response_status = getattr(getattr(error, "response", None), "status_code", None)
+    return response_status if isinstance(response_status, int) else None
+
+
+def _classify(error: BaseException) -> tuple[str, int | None]:
+    """``(kind, HTTP status)``: kind is auth, bad_request, rate_limit, timeout, server,
+    connection or other."""
+    import httpx
+    import openai
+
+    chain = list(_chain(error))
+    status = _status(error)
+    timeouts = (TimeoutError, httpx.TimeoutException, openai.APITimeoutError)
+    if any(isinstance(e, timeouts) for e in chain) or _litellm_is(error, "Timeout"):
+        return "timeout", status
+    connection = (ConnectionError, httpx.TransportError, openai.APIConnectionError)
+    if any(isinstance(e, connection) for e in chain) or _litellm_is(error, "APIConnectionError"):
+        return "connection", status
+    for link in chain:  # the client refused before sending (e.g. no key at all)
+        if isinstance(link, openai.OpenAIError) and not isinstance(link, openai.APIError):
+            text = str(link).lower()
+            if "api_key" in text or "credential" in text:
+                return "auth", None
+            return "other", None
+    if status is not None:
+        if status in (401, 403):
+            return "auth", status
+        if status == 408:
+            return "timeout", status
+        if status == 429:
+            return "rate_limit", status
+        if status >= 500:
+            return "server", status
+        if 400 <= status < 500:
+            return "bad_request", status
+    if _litellm_is(error, "AuthenticationError") or _litellm_is(error, "PermissionDeniedError"):
+        return "auth", status
+    if _litellm_is(error, "RateLimitError"):
+        return "rate_limit", status
+    if _litellm_is(error, "BadRequestError") or _litellm_is(error, "NotFoundError"):
+        return "bad_request", status
+    return "other", status
+
+
+def _litellm_is(error: BaseException, name: str) -> bool:
+    cls = getattr(_litellm, name, None) if _litellm is not None else None
+    return isinstance(cls, type) and isinstance(error, cls)
+
+
+def _retry_after(error: BaseException) -> float | None:
+    """The wait a ``Retry-After`` (or ``retry-after-ms``) header asks for (s), if any."""
+    for link in _chain(error):
+        candidates = (
+            getattr(link, "litellm_response_headers", None),
+            getattr(getattr(link, "response", None), "headers", None),
+            getattr(link, "headers", None),
+        )
+        for headers in candidates:
+            wait = _parse_retry_after(headers)
+            if wait is not None:
+                return wait
+    return None
+
+
+def _parse_retry_after(headers: Any) -> float | None:
+    if not headers:
+        return None
+    try:
+        lowered = {str(k).lower(): str(v) for k, v in dict(headers).items()}
+    except Exception:
+        return None
+    milliseconds = lowered.get("retry-after-ms")
+    if milliseconds is not None:
+        try:
+            wait = float(milliseconds) / 1000.0
+            if math.isfinite(wait):
+                return max(wait, 0.0)
+        except ValueError:
+            pass
+    value = lowered.get("retry-after")
+    if value is None:
+        return None
+    try:
+        wait = float(value)
+        return max(wait, 0.0) if math.isfinite(wait) else None
+    except ValueError:
+        pass
+    try:
+        when = parsedate_to_datetime(value)
+    except (TypeError, ValueError):
+        return None
+    return max(when.timestamp() - time.time(), 0.0)
+
+
+_CLASS_PREFIX = re.compile(r"^(?:litellm\.)?[A-Za-z]*(?:Error|Timeout):\s*")
+
+
+def _message_of(error: BaseException) -> str:
+    """The provider's message without litellm's repeated class-name prefixes or a final period."""
+    text = str(error).strip()
+    for _ in range(3):
+        text = _CLASS_PREFIX.sub("", text)
+    text = text.rstrip(" .") or type(error).__name__
+    return text if len(text) <= 1000 else text[:1000] + " ..."
+
+
+def _spec_attribute() -> str:
+    from prompt2craft import registry
+
+    return str(getattr(registry, "SPEC_ATTRIBUTE", "_p2c_spec"))
+
+
+# Registry.build records the options a component was built from, api_key included: for this
+# backend the recorded spec is to_config() (no key), and the options given are not kept.
+setattr(
+    LiteLLMBackend,
+    _spec_attribute(),
+    property(lambda self: self.to_config(), lambda self, value: None),
+)
+
+llm_backends.register("litellm.v1", LiteLLMBackend)

@@ -1,0 +1,230 @@
+"""A loopback OpenAI-compatible chat-completions server (stdlib only) for LLM backend tests.
+
+Use the fixtures by importing them into a test module or conftest (their names, as requested by
+tests, are ``loopback_server``, ``loopback_llm`` and ``forbid_network_llm``)::
+
+    from loopback_llm import loopback_llm_fixture, loopback_server_fixture  # noqa: F401
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+import pytest
+
+
+@dataclass
+class Reply:
+    """One scripted answer of the server.
+
+    Attributes:
+        text: The answer's message content (None sends ``"content": null``).
+        finish_reason: The choice's ``finish_reason`` (None sends null).
+        status: HTTP status code; anything but 200 sends an OpenAI-style error body.
+        retry_after: Value of a ``Retry-After`` header (s), or None for no header.
+        delay_s: Wait before answering (s), e.g. longer than the client's timeout.
+        usage: The ``usage`` object (default: 11 prompt, 7 completion, 18 total tokens).
+        error_message: The error body's message for a non-200 status.
+        model: The ``model`` the answer names.
+        headers: Further response headers.
+    """
+
+    text: str | None = "hello from loopback"
+    finish_reason: str | None = "stop"
+    status: int = 200
+    retry_after: float | None = None
+    delay_s: float = 0.0
+    usage: dict[str, Any] | None = None
+    error_message: str = "scripted error"
+    model: str = "loopback-model"
+    headers: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Received:
+    """One request as the server received it.
+
+    Attributes:
+        path: The request path (``/v1/chat/completions``).
+        headers: The request headers, names lowercased.
+        body: The JSON body, parsed (None when it was not JSON).
+        time: ``time.perf_counter()`` when the request arrived (s).
+    """
+
+    path: str
+    headers: dict[str, str]
+    body: dict[str, Any] | None
+    time: float
+
+
+DEFAULT_USAGE = {"prompt_tokens": 11, "completion_tokens": 7, "total_tokens": 18}
+
+
+class LoopbackLLM:
+    """A threaded HTTP server on 127.0.0.1 (a free port) answering ``POST .../chat/completions``.
+
+    Script answers with ``script(Reply(...), ...)``: each request takes the next scripted reply,
+    then ``default`` once the script is used up. Every request is recorded in ``requests``.
+
+    Attributes:
+        url: The base URL to give as ``api_base`` (``http://127.0.0.1:PORT/v1``).
+        default: The reply once the script is used up.
+        requests: Every request received, in order of arrival.
+    """
+
+    def __init__(self) -> None:
+        self.default = Reply()
+        self.requests: list[Received] = []
+        self._script: deque[Reply] = deque()
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), _make_handler(self))
+        self._server.daemon_threads = True
+        self.port = self._server.server_address[1]
+        self.url = f"http://127.0.0.1:{self.port}/v1"
+        self._thread = threading.Thread(
+            target=self._server.serve_forever, args=(0.05,), daemon=True
+        )
+
+    def start(self) -> LoopbackLLM:
+        """Start serving in a background thread."""
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop serving, cut short any delayed answer and close the socket."""
+        self._stopping.set()
+        self._server.shutdown()
+        self._server.server_close()
+        self._thread.join(timeout=5)
+
+    def script(self, *replies: Reply) -> None:
+        """Queue replies for the next requests (after any still queued)."""
+        with self._lock:
+            self._script.extend(replies)
+
+    def reset(self) -> None:
+        """Forget the script, the recorded requests and the default reply."""
+        with self._lock:
+            self._script.clear()
+            self.requests.clear()
+            self.default = Reply()
+
+    @property
+    def count(self) -> int:
+        """How many requests arrived."""
+        return len(self.requests)
+
+    def _next(self, received: Received) -> Reply:
+        with self._lock:
+            self.requests.append(received)
+            return self._script.popleft() if self._script else self.default
+
+    def _wait(self, seconds: float) -> None:
+        self._stopping.wait(seconds)
+
+
+def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, format: str, *args: Any) -> None:  # quiet
+            pass
+
+        def do_GET(self) -> None:
+            self._send(404, {"error": {"message": "only POST /chat/completions", "type": "x"}})
+
+        def do_POST(self) -> None:
+            length = int(self.headers.get("Content-Length") or 0)
+            raw = self.rfile.read(length) if length else b""
+            try:
+                body = json.loads(raw) if raw else None
+            except ValueError:
+                body = None
+            received = Received(
+                path=self.path,
+                headers={name.lower(): value for name, value in self.headers.items()},
+                body=body,
+                time=time.perf_counter(),
+            )
+            reply = server._next(received)
+            if reply.delay_s > 0:
+                server._wait(reply.delay_s)
+            headers = dict(reply.headers)
+            if reply.retry_after is not None:
+                headers["Retry-After"] = f"{reply.retry_after:g}"
+            if reply.status != 200:
+                error = {"message": reply.error_message, "type": "scripted", "code": reply.status}
+                self._send(reply.status, {"error": error}, headers)
+                return
+            answer = {
+                "id": f"chatcmpl-loopback-{len(server.requests)}",
+                "object": "chat.completion",
+                "created": int(time.time()),
+                "model": reply.model,
+                "choices": [
+                    {
+                        "index": 0,
+                        "message": {"role": "assistant", "content": reply.text},
+                        "finish_reason": reply.finish_reason,
+                    }
+                ],
+                "usage": reply.usage if reply.usage is not None else DEFAULT_USAGE,
+            }
+            self._send(200, answer, headers)
+
+        def _send(
+            self, status: int, payload: dict[str, Any], headers: dict[str, str] | None = None
+        ) -> None:
+            data = json.dumps(payload).encode()
+            try:
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                for name, value in (headers or {}).items():
+                    self.send_header(name, value)
+                self.end_headers()
+                self.wfile.write(data)
+            except OSError:  # the client gave up (timeout) and closed the connection
+                pass
+
+    return Handler
+
+
+@pytest.fixture(scope="module", name="loopback_server")
+def loopback_server_fixture() -> Iterator[LoopbackLLM]:
+    """One loopback server for a test module (``reset()`` it per test, see ``loopback_llm``)."""
+    server = LoopbackLLM().start()
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+@pytest.fixture(name="loopback_llm")
+def loopback_llm_fixture(loopback_server: LoopbackLLM) -> Iterator[LoopbackLLM]:
+    """The module's loopback server, reset (empty script, no recorded requests) for this test."""
+    loopback_server.reset()
+    yield loopback_server
+    loopback_server.reset()
+
+
+@pytest.fixture(name="forbid_network_llm")
+def forbid_network_llm_fixture(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Set ``PROMPT2CRAFT_FORBID_NETWORK_LLM=1`` for this test (only loopback LLM calls allowed)."""
+    monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
+
+
+def closed_port_url() -> str:
+    """A ``http://127.0.0.1:PORT/v1`` URL where nothing listens (connection refused)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    return f"http://127.0.0.1:{port}/v1"
