@@ -60,13 +60,13 @@ _EXPORTS: dict[str, str] = {
     "render_png": "prompt2craft.physics.render",
     "RenderError": "prompt2craft.physics.render",
     "CraftModelError": "prompt2craft.physics.model",
-    "FunctionTest": "prompt2craft.physics.simulation",
-    "FunctionResult": "prompt2craft.physics.simulation",
-    "Outcome": "prompt2craft.physics.simulation",
+    "FunctionTest": "prompt2craft.physics.function_test",
+    "FunctionResult": "prompt2craft.physics.stage",
+    "Outcome": "prompt2craft.physics.function_test",
     "Simulation": "prompt2craft.physics.simulation",
     "FailureLimits": "prompt2craft.physics.simulation",
-    "function_test": "prompt2craft.physics.simulation",
-    "run_function_test": "prompt2craft.physics.simulation",
+    "function_test": "prompt2craft.physics.function_test",
+    "run_function_test": "prompt2craft.physics.stage",
     # evaluation
     "shape_similarity": "prompt2craft.evaluation.metrics",
     "craft_similarity": "prompt2craft.evaluation.metrics",
@@ -94,15 +94,28 @@ _EXPORTS: dict[str, str] = {
     "LLMResponse": "prompt2craft.llm.base",
     "LLMBackend": "prompt2craft.llm.base",
     "get_backend": "prompt2craft.llm",
+    # the pipeline
+    "Pipeline": "prompt2craft.pipeline.pipeline",
+    "CraftResult": "prompt2craft.pipeline.result",
+    "Attempt": "prompt2craft.pipeline.result",
+    "Verdict": "prompt2craft.pipeline.verdict",
+    "Judge": "prompt2craft.pipeline.judge",
+    "judge": "prompt2craft.pipeline.judge",
+    "Strategy": "prompt2craft.pipeline.strategies",
+    "Turn": "prompt2craft.pipeline.strategies",
+    "CachedBackend": "prompt2craft.pipeline.cache",
     # validation and registries
     "Validator": "prompt2craft.validation",
     "ValidationContext": "prompt2craft.validation",
     "run_validators": "prompt2craft.validation",
+    "DEFAULT_VALIDATORS": "prompt2craft.validation",
+    "to_config": "prompt2craft.registry",
     "Registry": "prompt2craft.registry",
     "llm_backends": "prompt2craft.registry",
     "geometry_kernels": "prompt2craft.registry",
     "validators": "prompt2craft.registry",
     "function_tests": "prompt2craft.registry",
+    "strategies": "prompt2craft.registry",
     "categories": "prompt2craft.registry",
 }
 
@@ -154,18 +167,18 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from prompt2craft.image import EncodedImage, encode_image
     from prompt2craft.llm import get_backend
     from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
+    from prompt2craft.physics.function_test import FunctionTest, Outcome, function_test
     from prompt2craft.physics.model import CraftModelError, build_model, export_mjcf
     from prompt2craft.physics.render import RenderError, render_png
     from prompt2craft.physics.settings import PhysicsSettings
-    from prompt2craft.physics.simulation import (
-        FailureLimits,
-        FunctionResult,
-        FunctionTest,
-        Outcome,
-        Simulation,
-        function_test,
-        run_function_test,
-    )
+    from prompt2craft.physics.simulation import FailureLimits, Simulation
+    from prompt2craft.physics.stage import FunctionResult, run_function_test
+    from prompt2craft.pipeline.cache import CachedBackend
+    from prompt2craft.pipeline.judge import Judge, judge
+    from prompt2craft.pipeline.pipeline import Pipeline
+    from prompt2craft.pipeline.result import Attempt, CraftResult
+    from prompt2craft.pipeline.strategies import Strategy, Turn
+    from prompt2craft.pipeline.verdict import Verdict
     from prompt2craft.placement import PlacementResult, PlacementSettings, place
     from prompt2craft.plan.models import (
         Connection,
@@ -193,8 +206,15 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         function_tests,
         geometry_kernels,
         llm_backends,
+        strategies,
+        to_config,
         validators,
     )
     from prompt2craft.reports import Failure, StageReport
     from prompt2craft.scene import CuboidObject, CylinderObject, Scene, default_scene, load_scene
-    from prompt2craft.validation import ValidationContext, Validator, run_validators
+    from prompt2craft.validation import (
+        DEFAULT_VALIDATORS,
+        ValidationContext,
+        Validator,
+        run_validators,
+    )

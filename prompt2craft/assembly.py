@@ -254,3 +254,28 @@ class Assembly(BaseModel):
             holes = f"  holes: {', '.join(h.name for h in part.holes)}" if part.holes else ""
             lines.append(f"  {part.name:<14} {box}{holes}")
         return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        size = " x ".join(f"{d:g}" for d in self.size_mm) if self.parts else "0"
+        names = ", ".join(self.names[:6]) + (", ..." if len(self) > 6 else "")
+        return (
+            f"Assembly({len(self)} parts: {names}; {size} mm; "
+            f"{len(self.connections)} connections; scene={self.scene!r})"
+        )
+
+    def _repr_html_(self) -> str:
+        import html
+
+        rows = "".join(
+            f"<tr><td>{html.escape(part.name)}</td><td>{html.escape(part.object_name)}</td>"
+            f"<td>{part.shape}</td><td>{', '.join(f'{v:g}' for v in part.center_mm)}</td>"
+            f"<td>{' x '.join(f'{v:g}' for v in part.extents_mm)}</td><td>{len(part.holes)}</td>"
+            f"<td>{'yes' if part.exec_function else ''}</td></tr>"
+            for part in self.parts
+        )
+        return (
+            f"<b>Assembly</b> of {len(self)} parts, "
+            f"{' x '.join(f'{d:g}' for d in self.size_mm) if self.parts else '0'} mm"
+            "<table><tr><th>part</th><th>object</th><th>shape</th><th>centre mm</th>"
+            f"<th>size mm</th><th>holes</th><th>function</th></tr>{rows}</table>"
+        )

@@ -1,33 +1,36 @@
-"""The ``prompt2craft`` command line: plan and validate crafts; inspect categories and scenes."""
+"""The ``prompt2craft`` command line: a thin shell over the library (generate, validate, …)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.errors import ConfigurationError, Prompt2CraftError, SceneError
+from prompt2craft.errors import ConfigurationError, LLMError, Prompt2CraftError, SceneError
 
 if TYPE_CHECKING:  # the CLI imports the library lazily, inside each subcommand
-    from prompt2craft.assembly import Assembly
     from prompt2craft.category import Category
-    from prompt2craft.plan.models import CraftPlan
-    from prompt2craft.reports import StageReport
+    from prompt2craft.pipeline.pipeline import Pipeline
+    from prompt2craft.pipeline.result import Attempt, CraftResult
+    from prompt2craft.pipeline.verdict import Verdict
     from prompt2craft.scene import Scene
 
 PROG = "prompt2craft"
 SCENE_HELP = "scene file (.toml or .json); the default scene if omitted"
 
 EXIT_OK = 0
-"""The command succeeded (``validate``: the plan passed every stage run)."""
+"""The command succeeded (``validate``/``generate``: the craft passed every stage run)."""
 EXIT_INVALID = 1
-"""``validate``: the plan or answer failed validation (the report says why)."""
+"""The plan or answer failed validation; ``generate``: no attempt gave a craft that passed."""
 EXIT_USAGE = 2
-"""Usage error: bad arguments, a missing or unreadable file, an invalid scene or category name."""
+"""Usage or configuration error: bad arguments, an unreadable file, an invalid scene or name."""
+EXIT_LLM = 3
+"""``generate``: the LLM provider failed (authentication, unreachable, retries exhausted)."""
+EXIT_INTERNAL = 70
+"""An unexpected internal error (a bug: ``--debug`` shows the traceback)."""
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -98,109 +101,23 @@ def _write_output(text: str, path: str | None) -> None:
 # ----------------------------------------------------------------------------------------- validate
 
 
-@dataclass
-class Validation:
-    """The state of one ``validate`` run, passed from step to step.
+def _judge_file(args: argparse.Namespace, *, function: str | None = None) -> Verdict:
+    """Read ``args.file`` and judge it (format, position, and physics when a test is named)."""
+    from prompt2craft.pipeline.judge import judge
 
-    Attributes:
-        file: The path given on the command line.
-        data: The file's bytes (a plan JSON or a raw LLM answer).
-        scene: The available objects.
-        plan: The parsed plan, set by the format step (None if it failed).
-        assembly: The posed assembly, set by the position step (None if placement failed).
-        reports: One report per step run, in order.
-        options: Command-line options later steps read (e.g. ``function``).
-    """
-
-    file: str
-    data: bytes
-    scene: Scene
-    plan: CraftPlan | None = None
-    assembly: Assembly | None = None
-    reports: list[StageReport] = field(default_factory=list)
-    options: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def ok(self) -> bool:
-        """True when every step run passed."""
-        return all(report.ok for report in self.reports)
+    test = _function_name(function)
+    data = _read_input(args.file)
+    scene = _load_scene(args.scene)
+    return judge(data, function_test=test, scene=scene, seed=getattr(args, "seed", 0))
 
 
-ValidationStep = Callable[[Validation], "StageReport | None"]
-"""One stage of ``validate``: reads the state (and may set ``plan``, …), returns its report, or
-None when the stage is not asked for (e.g. physics without ``--function``)."""
-
-
-def _format_step(state: Validation) -> StageReport:
-    from prompt2craft.plan.parse import parse_plan
-
-    result = parse_plan(state.data, scene=state.scene)
-    state.plan = result.plan if result.ok else None
-    return result.report
-
-
-def _position_step(state: Validation) -> StageReport:
-    from prompt2craft.position.stage import check_position
-
-    assert state.plan is not None  # the format step passed
-    result = check_position(state.plan, state.scene)
-    state.assembly = result.assembly
-    return result.report
-
-
-def _physics_step(state: Validation) -> StageReport | None:
-    from prompt2craft.physics.simulation import run_function_test
-
-    function = state.options.get("function")
-    if not function:
-        return None
-    assert state.assembly is not None  # the position step passed
-    result = run_function_test(function, state.assembly, seed=state.options.get("seed", 0))
-    return result.report
-
-
-VALIDATION_STEPS: list[tuple[str, ValidationStep]] = [
-    ("format", _format_step),
-    ("position", _position_step),
-    ("physics", _physics_step),
-]
-"""The steps of ``validate`` in order; the run stops after the first step that fails.
-
-Every stage shows up in the same JSON shape: its name in ``stages``, its failures in
-``failures``; physics runs only when a function test is named (``--function``).
-"""
-
-
-def run_validation(file: str, data: bytes, scene: Scene, **options: Any) -> Validation:
-    """Run ``VALIDATION_STEPS`` on one input until a step fails.
-
-    Args:
-        file: Name of the input, for reports.
-        data: The input's bytes (plan JSON or raw LLM answer).
-        scene: The available objects.
-        **options: Settings for later steps, kept in ``Validation.options``.
-
-    Returns:
-        The final state, with one report per step run.
-    """
-    state = Validation(file=file, data=data, scene=scene, options=options)
-    for _name, step in VALIDATION_STEPS:
-        report = step(state)
-        if report is None:
-            continue
-        state.reports.append(report)
-        if not report.ok:
-            break
-    return state
-
-
-def validation_json(state: Validation) -> dict[str, Any]:
+def validation_json(verdict: Verdict, file: str) -> dict[str, Any]:
     """The machine-readable result of ``validate --json``.
 
-    Keys: ``ok``, ``file``, ``scene``, ``stages`` (names of the steps run), ``parts`` (count or
-    None), ``failures`` (``code``, ``message``, ``location``, ``stage``, ``details``),
-    ``warnings`` (``stage``, ``message``), ``plan`` (paper JSON, or None when invalid) and
-    ``duration_s`` per stage.
+    Keys: ``ok``, ``file``, ``scene``, ``stages`` (names of the stages run), ``failed_stage``,
+    ``parts`` (count or None), ``failures`` (``code``, ``message``, ``location``, ``stage``,
+    ``details``), ``warnings`` (``stage``, ``message``), ``plan`` (paper JSON, or None when
+    invalid), ``assembly``, ``measurements`` (physics) and ``duration_s`` per stage.
     """
     failures = [
         {
@@ -210,53 +127,55 @@ def validation_json(state: Validation) -> dict[str, Any]:
             "stage": report.stage,
             "details": failure.details,
         }
-        for report in state.reports
+        for report in verdict.reports
         for failure in report.failures
     ]
     warnings = [
         {"stage": report.stage, "message": warning}
-        for report in state.reports
+        for report in verdict.reports
         for warning in report.warnings
     ]
-    plan = json.loads(state.plan.to_json()) if state.plan is not None else None
-    assembly = json.loads(state.assembly.to_json()) if state.assembly is not None else None
+    plan = json.loads(verdict.plan.to_json()) if verdict.plan is not None else None
+    assembly = json.loads(verdict.assembly.to_json()) if verdict.assembly is not None else None
+    physics = next((r for r in verdict.reports if r.stage == "physics"), None)
     return {
-        "ok": state.ok,
-        "file": state.file,
-        "scene": state.scene.name,
-        "stages": [report.stage for report in state.reports],
-        "parts": len(state.plan) if state.plan is not None else None,
+        "ok": verdict.ok,
+        "file": file,
+        "scene": verdict.scene,
+        "stages": verdict.stages,
+        "failed_stage": verdict.failed_stage,
+        "parts": len(verdict.plan) if verdict.plan is not None else None,
         "failures": failures,
         "warnings": warnings,
         "plan": plan,
         "assembly": assembly,
-        "duration_s": {report.stage: round(report.duration_s, 6) for report in state.reports},
+        "measurements": physics.measurements if physics is not None else None,
+        "duration_s": {report.stage: round(report.duration_s, 6) for report in verdict.reports},
     }
 
 
-def _validation_text(state: Validation) -> str:
+def _verdict_text(verdict: Verdict, file: str) -> str:
     lines: list[str] = []
-    if state.ok:
-        count = len(state.plan) if state.plan is not None else 0
-        stages = ", ".join(report.stage for report in state.reports)
-        lines.append(
-            f"ok: {count} parts, valid against scene '{state.scene.name}' (stages: {stages})"
-        )
-        physics = next((r for r in state.reports if r.stage == "physics"), None)
+    if verdict.ok:
+        count = len(verdict.plan) if verdict.plan is not None else 0
+        stages = ", ".join(verdict.stages)
+        lines.append(f"ok: {count} parts, valid against scene '{verdict.scene}' (stages: {stages})")
+        physics = next((r for r in verdict.reports if r.stage == "physics"), None)
         if physics is not None:
             lines.append(f"  physics: {json.dumps(physics.measurements, default=str)}")
     else:
-        failed = next(report for report in state.reports if not report.ok)
+        failed = verdict.failed_report
+        assert failed is not None
         lines.append(
-            f"invalid: {state.file} failed the {failed.stage} stage against scene "
-            f"'{state.scene.name}' with {len(failed.failures)} failure(s):"
+            f"invalid: {file} failed the {failed.stage} stage against scene "
+            f"'{verdict.scene}' with {len(failed.failures)} failure(s):"
         )
         for failure in failed.failures:
             # Messages usually start with their location already (they are LLM feedback).
             where = failure.location
             prefix = f"{where}: " if where and not failure.message.startswith(where) else ""
             lines.append(f"  [{failure.code}] {prefix}{failure.message}")
-    for report in state.reports:
+    for report in verdict.reports:
         lines += [f"  warning ({report.stage}): {warning}" for warning in report.warnings]
     return "\n".join(lines)
 
@@ -272,88 +191,166 @@ def _function_name(name: str | None) -> str | None:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """``prompt2craft validate`` (and ``simulate``, which requires ``--function``)."""
-    function = _function_name(args.function)
-    data = _read_input(args.file)
-    scene = _load_scene(args.scene)
-    state = run_validation(args.file, data, scene, function=function, seed=args.seed)
+    verdict = _judge_file(args, function=args.function)
     if args.json:
-        _print_json(validation_json(state))
+        _print_json(validation_json(verdict, args.file))
     else:
-        print(_validation_text(state))
-        physics = next((r for r in state.reports if r.stage == "physics"), None)
+        print(_verdict_text(verdict, args.file))
+        physics = next((r for r in verdict.reports if r.stage == "physics"), None)
         if physics is not None and getattr(args, "show_measurements", False):
             print(json.dumps(physics.measurements, indent=2, default=str))
-    return EXIT_OK if state.ok else EXIT_INVALID
+    return EXIT_OK if verdict.ok else EXIT_INVALID
 
 
 def cmd_render(args: argparse.Namespace) -> int:
     """``prompt2craft render``: validate, place and draw the craft to a PNG (offscreen)."""
     from prompt2craft.physics.render import render_png
 
-    data = _read_input(args.file)
-    scene = _load_scene(args.scene)
-    state = run_validation(args.file, data, scene)
-    if state.assembly is None:
-        print(_validation_text(state))
+    verdict = _judge_file(args)
+    if verdict.assembly is None:
+        print(_verdict_text(verdict, args.file))
         print(f"nothing rendered: {args.file} could not be placed", file=sys.stderr)
         return EXIT_INVALID
-    render_png(state.assembly, args.out, width=args.width, height=args.height, camera=args.camera)
-    print(f"wrote {args.out}" + ("" if state.ok else " (the craft has failures: see validate)"))
-    return EXIT_OK if state.ok else EXIT_INVALID
+    png = render_png(verdict.assembly, width=args.width, height=args.height, camera=args.camera)
+    from prompt2craft.files import write_atomic
+
+    write_atomic({Path(args.out): png})
+    print(f"wrote {args.out}" + ("" if verdict.ok else " (the craft has failures: see validate)"))
+    return EXIT_OK if verdict.ok else EXIT_INVALID
 
 
-def cmd_plan(args: argparse.Namespace) -> int:
-    """``prompt2craft plan``: prompt a backend for a category, then validate its answer."""
-    category = _get_category(args.category)  # unknown names fail first, with "did you mean"
-    from prompt2craft.llm import get_backend
-    from prompt2craft.prompt import build_prompt
+# ----------------------------------------------------------------------------------------- generate
 
-    scene = _load_scene(args.scene)
-    prompt = build_prompt(category, Path(args.image) if args.image else None, scene=scene)
-    backend = get_backend(args.backend)
-    answer = backend.complete(prompt.to_request(seed=args.seed))
-    function = None if args.no_physics else category.function
-    state = run_validation(
-        f"{args.backend} answer", answer.text.encode("utf-8"), scene, function=function
-    )
-    if args.out is not None and state.plan is not None and state.ok:
-        _write_output(state.plan.to_json(), args.out)
-    if args.json:
-        report = validation_json(state)
-        report.update(
-            category=category.name,
-            backend=args.backend,
-            finish_reason=answer.finish_reason,
-            answer=answer.text,
+
+def _backend_spec(args: argparse.Namespace) -> Any:
+    """The backend named by ``--llm`` / ``--backend`` (+ ``--responses``, ``--api-base``, …)."""
+    if args.llm and args.backend:
+        raise ConfigurationError(
+            "give either --llm MODEL (a provider model through litellm) or --backend NAME (a "
+            "registered backend), not both"
         )
-        _print_json(report)
+    spec: dict[str, Any] | None = None
+    if args.llm:
+        spec = {"type": "litellm", "model": args.llm}
+        if args.api_base:
+            spec["api_base"] = args.api_base
+        if args.api_key_env:
+            spec["api_key_env"] = args.api_key_env
+        if args.reasoning_effort:
+            spec["reasoning_effort"] = args.reasoning_effort
+    elif args.backend:
+        spec = {"type": args.backend}
+        if args.responses:
+            spec["path"] = args.responses
+    elif args.api_base or args.api_key_env or args.reasoning_effort:
+        raise ConfigurationError(
+            "--api-base, --api-key-env and --reasoning-effort need --llm MODEL"
+        )
+    if args.responses and (spec is None or "path" not in spec):
+        raise ConfigurationError("--responses FILE_OR_DIR goes with --backend replay")
+    if args.temperature is not None:
+        if spec is None:
+            spec = {"type": "offline"}
+        spec["temperature"] = args.temperature
+    return spec
+
+
+def _pipeline(args: argparse.Namespace) -> Pipeline:
+    from prompt2craft.pipeline.pipeline import Pipeline
+
+    changes: dict[str, Any] = {}
+    backend = _backend_spec(args)
+    if backend is not None:
+        changes["backend"] = backend
+    for option in ("strategy", "samples", "scene", "cache"):
+        value = getattr(args, option)
+        if value is not None:
+            changes[option] = value
+    if args.config is not None:
+        return Pipeline.from_config(args.config).replace(**changes)
+    return Pipeline(**changes)
+
+
+def _generate_json(result: CraftResult, out: str) -> dict[str, Any]:
+    final = result.final
+    return {
+        "ok": result.ok,
+        "category": result.category,
+        "function": result.function,
+        "function_test": result.function_test,
+        "out": out,
+        "files": result.files,
+        "chosen": list(result.chosen) if result.chosen else None,
+        "attempts": [
+            {
+                "sample": a.sample,
+                "attempt": a.index,
+                "ok": a.ok,
+                "failed_stage": a.verdict.failed_stage,
+                "codes": a.verdict.codes,
+                "cached": a.cached,
+                "latency_s": round(a.latency_s, 4),
+                "judge_s": round(a.judge_s, 4),
+                "usage": a.usage,
+                "cost_usd": a.cost_usd,
+            }
+            for a in result.attempts
+        ],
+        "verdict": final.verdict.summary() if final is not None else None,
+        "wall_s": round(result.wall_s, 4),
+    }
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """``prompt2craft generate``: image → LLM → validated craft, re-prompted by a strategy."""
+    category = _get_category(args.category)  # unknown names fail first, with "did you mean"
+    function = _function_name(args.function)
+    pipe = _pipeline(args)
+    image = Path(args.image) if args.image else None
+    if not args.quiet:
+        print(f"generating a {category.name} with {pipe!r}", file=sys.stderr)
+
+    def report(attempt: Attempt) -> None:
+        if not args.quiet:
+            print(f"  {attempt.line()}", file=sys.stderr)
+
+    result = pipe.run(category, image=image, function=function, seed=args.seed, on_attempt=report)
+    result = result.save(args.out)
+    if args.json:
+        _print_json(_generate_json(result, args.out))
     else:
-        print(f"{category.name} (function {category.function!r}) planned by {args.backend!r}")
-        print(_validation_text(state))
-        if state.ok and args.out is None:
-            print(state.assembly or state.plan)
-    return EXIT_OK if state.ok else EXIT_INVALID
+        verdict = result.verdict
+        head = "ok" if result.ok else "no craft passed every stage"
+        print(f"{head}: {category.name} after {result.requests} attempt(s), {result.wall_s:.2f} s")
+        if verdict is not None and not result.ok:
+            print(_verdict_text(verdict, "the best attempt"))
+        written = ", ".join(name for name, what in result.files.items() if "skipped" not in what)
+        print(f"wrote {args.out}/: {written}")
+        for name, what in result.files.items():
+            if what.startswith("skipped"):
+                print(f"  {name} {what}", file=sys.stderr)
+    return EXIT_OK if result.ok else EXIT_INVALID
 
 
 def cmd_export(args: argparse.Namespace) -> int:
     """``prompt2craft export``: validate a plan or answer, then write its assembly to a file."""
     from prompt2craft.geometry.export import export_assembly
 
-    data = _read_input(args.file)
-    scene = _load_scene(args.scene)
-    state = run_validation(args.file, data, scene)
-    print(_validation_text(state), file=sys.stderr if state.assembly is not None else sys.stdout)
-    if state.assembly is None:
+    verdict = _judge_file(args)
+    text = _verdict_text(verdict, args.file)
+    print(text, file=sys.stderr if verdict.assembly is not None else sys.stdout)
+    if verdict.assembly is None:
         print(f"nothing exported: {args.file} could not be placed", file=sys.stderr)
         return EXIT_INVALID
     if (args.format or Path(args.out).suffix.lstrip(".")).lower() in ("xml", "mjcf"):
-        from prompt2craft.physics.model import export_mjcf
+        from prompt2craft.files import write_text_atomic
+        from prompt2craft.physics.model import build_model
 
-        path = export_mjcf(state.assembly, args.out)
+        path = write_text_atomic(args.out, build_model(verdict.assembly).to_xml())
     else:
-        path = export_assembly(state.assembly, args.out, format=args.format, units=args.units)
-    print(f"wrote {path}" + ("" if state.ok else " (the craft has failures, see above)"))
-    return EXIT_OK if state.ok else EXIT_INVALID
+        path = export_assembly(verdict.assembly, args.out, format=args.format, units=args.units)
+    print(f"wrote {path}" + ("" if verdict.ok else " (the craft has failures, see above)"))
+    return EXIT_OK if verdict.ok else EXIT_INVALID
 
 
 # ----------------------------------------------------------------------------------------- others
@@ -452,39 +449,76 @@ def build_parser() -> argparse.ArgumentParser:
             "and the plan schema."
         ),
         epilog=(
-            f"Exit codes: {EXIT_OK} ok, {EXIT_INVALID} plan invalid (validate), {EXIT_USAGE} usage "
-            f"error. Run '{PROG} COMMAND --help' for a command's options."
+            f"Exit codes: {EXIT_OK} ok, {EXIT_INVALID} invalid (no craft passed), {EXIT_USAGE} "
+            f"usage error, {EXIT_LLM} LLM provider failed, {EXIT_INTERNAL} internal error. Run "
+            f"'{PROG} COMMAND --help' for a command's options."
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an internal error"
+    )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the traceback of an internal error",
+    )
 
-    plan = commands.add_parser(
-        "plan",
-        help="plan a craft for a category with an LLM backend (default: offline) and test it",
+    generate = commands.add_parser(
+        "generate",
+        parents=[common],
+        help="generate a craft from an image with an LLM (default: the offline planner)",
         description=(
-            "Build the prompt for a category (and image), ask an LLM backend for a plan and run "
-            "every stage on its answer: format, position (placement, collisions), and the "
-            "category's physics function test. The default backend is the offline template "
-            "planner: no API key needed."
+            "The paper's method end to end: build the prompt from the image, the category's "
+            "template and the scene; ask the LLM backend for a plan; judge it (format, "
+            "position, the category's physics function test); re-prompt as the strategy says. "
+            "Writes craft.json, attempts.json, craft.glb, craft.xml and render.png to --out "
+            "(existing files there are replaced). The default backend is the offline template "
+            "planner: no API key needed. API keys are read from the environment only."
+        ),
+        epilog=(
+            f"Exit codes: {EXIT_OK} a craft passed every stage, {EXIT_INVALID} the attempts ended "
+            f"without one, {EXIT_USAGE} usage or configuration error, {EXIT_LLM} the LLM provider "
+            f"failed, {EXIT_INTERNAL} internal error."
         ),
     )
-    plan.add_argument("category", metavar="CATEGORY", help="category name, e.g. hammer")
-    plan.add_argument("--image", metavar="FILE", help="input image (PNG, JPEG or WebP)")
-    plan.add_argument(
-        "--backend", default="offline", help="registered LLM backend name (default: offline)"
+    generate.add_argument("image", metavar="IMAGE", nargs="?", help="photo (PNG, JPEG or WebP)")
+    generate.add_argument("--category", required=True, help="category name, e.g. hammer")
+    generate.add_argument("--function", metavar="TEST", help="function test (default: category's)")
+    generate.add_argument(
+        "--llm", metavar="MODEL", help="litellm model string, e.g. openai/o4-mini-2025-04-16"
     )
-    plan.add_argument("--seed", type=int, default=None, help="sampling seed for the backend")
-    plan.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
-    plan.add_argument("--out", metavar="FILE", help="write the valid plan (paper JSON) to FILE")
-    plan.add_argument("--json", action="store_true", help="print one JSON object")
-    plan.add_argument(
-        "--no-physics", action="store_true", help="skip the category's physics function test"
+    generate.add_argument("--api-base", metavar="URL", help="OpenAI-compatible server URL")
+    generate.add_argument(
+        "--api-key-env", metavar="VAR", help="environment variable holding the API key"
     )
-    plan.set_defaults(handler=cmd_plan)
+    generate.add_argument(
+        "--reasoning-effort", choices=("low", "medium", "high"), help="for reasoning models"
+    )
+    generate.add_argument("--backend", metavar="NAME", help="registered backend (offline, replay…)")
+    generate.add_argument(
+        "--responses", metavar="FILE_OR_DIR", help="recorded answers for --backend replay"
+    )
+    generate.add_argument("--temperature", type=float, help="sampling temperature of the backend")
+    generate.add_argument(
+        "--strategy", help="none, resample (default), feedback-presim, feedback or registered"
+    )
+    generate.add_argument("--samples", type=int, help="independent chains, best of N (default 1)")
+    generate.add_argument("--config", metavar="FILE", help="pipeline config (TOML); flags win")
+    generate.add_argument("--cache", metavar="DIR", help="cache LLM answers in DIR")
+    generate.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    generate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    generate.add_argument("--out", metavar="DIR", required=True, help="folder for the results")
+    generate.add_argument("--json", action="store_true", help="print one JSON object")
+    generate.add_argument("--quiet", action="store_true", help="no line per attempt on stderr")
+    generate.set_defaults(handler=cmd_generate)
 
     validate = commands.add_parser(
         "validate",
+        parents=[common],
         help="check a plan JSON or a raw LLM answer; exit 0 valid, 1 invalid, 2 usage error",
         description=(
             "Check a plan JSON file or a raw LLM answer (markdown or prose around the JSON) "
@@ -504,6 +538,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     simulate = commands.add_parser(
         "simulate",
+        parents=[common],
         help="validate a plan or answer and run a physics function test; print its measurements",
         description=(
             "Validate, place and simulate a craft in MuJoCo under a function test (hit, "
@@ -519,6 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = commands.add_parser(
         "render",
+        parents=[common],
         help="validate a plan or answer and render its craft to a PNG (offscreen OpenGL)",
         description=(
             "Validate and place a craft and draw it offscreen with MuJoCo (EGL, or OSMesa). "
@@ -535,6 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     export = commands.add_parser(
         "export",
+        parents=[common],
         help="write a validated craft as GLB, glTF, STL, OBJ, JSON or MJCF (.xml)",
         description=(
             "Validate a plan or raw LLM answer, place it and write the assembly to a file "
@@ -551,6 +588,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cats = commands.add_parser(
         "categories",
+        parents=[common],
         help="list the registered categories with their function and template size",
         description="List every registered category: its function test and template part count.",
     )
@@ -559,6 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     template = commands.add_parser(
         "template",
+        parents=[common],
         help="print a category's template plan (paper JSON)",
         description="Print a category's template plan as the paper's JSON (a list of parts).",
     )
@@ -568,6 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     scene = commands.add_parser(
         "scene",
+        parents=[common],
         help="list the available objects of a scene",
         description="List the available objects (cuboids and cylinders, mm) of a scene.",
     )
@@ -577,6 +617,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     schema = commands.add_parser(
         "schema",
+        parents=[common],
         help="print the JSON Schema of the plan format",
         description="Print the JSON Schema of the plan format (what the LLM must output).",
     )
@@ -585,6 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     prompt = commands.add_parser(
         "prompt",
+        parents=[common],
         help="print the initial prompt for a category, for inspection",
         description="Print the initial prompt the LLM receives for a category (text or messages).",
     )
@@ -604,7 +646,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Arguments without the program name; ``None`` reads ``sys.argv[1:]``.
 
     Returns:
-        The exit code: 0 ok, 1 validation failed, 2 usage error (message on stderr).
+        The exit code: 0 ok, 1 invalid, 2 usage error, 3 LLM provider failed, 70 internal error
+        (messages on stderr).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -614,6 +657,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(handler(args))
+    except LLMError as error:
+        print(f"{PROG} {args.command}: LLM error: {error}", file=sys.stderr)
+        return EXIT_LLM
     except Prompt2CraftError as error:
         print(f"{PROG} {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -623,6 +669,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # a bug: a short message, the traceback only with --debug
+        if args.debug:
+            import traceback
+
+            traceback.print_exc()
+        print(
+            f"{PROG} {args.command}: internal error: {type(error).__name__}: {error}. This is a "
+            f"bug in prompt2craft; run again with --debug for the traceback and report it.",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
 
 
 def _silence_stdout() -> None:

@@ -79,3 +79,25 @@ class StageReport(BaseModel):
         lines = [f"{self.stage}: {len(self.failures)} failure(s)"]
         lines += [f"  {failure}" for failure in self.failures]
         return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return (
+            f"StageReport(stage={self.stage!r}, ok={self.ok}, codes={self.codes!r}, "
+            f"warnings={len(self.warnings)}, duration_s={self.duration_s:.4f})"
+        )
+
+    def _repr_html_(self) -> str:
+        import html
+
+        rows = "".join(
+            f"<tr><td><code>{html.escape(f.code)}</code></td><td>{html.escape(f.location or '')}"
+            f"</td><td>{html.escape(f.message)}</td></tr>"
+            for f in self.failures
+        )
+        table = (
+            f"<table><tr><th>code</th><th>where</th><th>message</th></tr>{rows}</table>"
+            if rows
+            else ""
+        )
+        verdict = "ok" if self.ok else f"{len(self.failures)} failure(s)"
+        return f"<b>{self.stage}</b>: {verdict} ({self.duration_s * 1000:.1f} ms){table}"

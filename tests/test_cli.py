@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples" / "responses"
 VALID_ANSWER = EXAMPLES / "hammer.md"
 BROKEN_ANSWER = EXAMPLES / "hammer_broken.md"
-SUBCOMMANDS = ("validate", "categories", "template", "scene", "schema", "prompt")
+SUBCOMMANDS = ("generate", "validate", "categories", "template", "scene", "schema", "prompt")
 
 SMALL_SCENE = """\
 name = "hammer-kit"
@@ -443,44 +443,98 @@ def test_readme_main_job_runs(
     assert code == 0, out + err
 
 
-# ----------------------------------------------------------------------------------------- plan
+# ----------------------------------------------------------------------------------------- generate
+
+IMAGES = REPO / "examples" / "images"
 
 
-def test_plan_with_the_offline_planner(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    out = tmp_path / "truck.json"
-    code, text, _ = run(capsys, "plan", "truck", "--out", str(out))
+@pytest.mark.parametrize("category", sorted(categories.names()))
+def test_generate_offline_gives_a_passing_craft_for_every_category(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, category: str
+) -> None:
+    out = tmp_path / category
+    code, text, err = run(
+        capsys, "generate", IMAGES / f"{category}.png", "--category", category, "--out", out
+    )
+    assert code == 0, text + err
+    assert "sample 0 attempt 1: ok" in err  # a line per attempt on stderr
+    written = {path.name for path in out.iterdir()}
+    assert {"craft.json", "attempts.json", "craft.glb", "craft.xml"} <= written
+    code, _, _ = run(capsys, "validate", out / "craft.json")
     assert code == 0
-    assert "ok: 9 parts" in text and "planned by 'offline'" in text
-    assert json.loads(out.read_text())[0]["Name"] == "Chassis_1"
-    code, text, _ = run(capsys, "validate", str(out))
-    assert code == 0
 
 
-def test_plan_json_includes_the_answer(capsys: pytest.CaptureFixture[str]) -> None:
-    code, text, _ = run(capsys, "plan", "hammer", "--json")
+def test_generate_json_and_attempt_lines(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, text, err = run(capsys, "generate", "--category", "hammer", "--out", tmp_path / "h",
+                          "--json", "--quiet")  # fmt: skip
     report = json.loads(text)
-    assert code == 0 and report["ok"] is True and report["category"] == "hammer"
-    assert report["backend"] == "offline" and "```json" in report["answer"]
-    assert report["stages"] == ["format", "position", "physics"] and report["failures"] == []
+    assert code == 0 and report["ok"] is True and report["function_test"] == "hit.v1"
+    assert report["attempts"][0]["failed_stage"] is None and err == ""
 
 
-def test_plan_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
-    code, _, err = run(capsys, "plan", "trcuk")
-    assert code == 2 and "Did you mean 'truck'" in err
-    code, _, err = run(capsys, "plan", "truck", "--backend", "gpt")
-    assert code == 2 and "llm_backends has no 'gpt'" in err
+def test_generate_usage_errors(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    out = str(tmp_path / "o")
+    code, _, err = run(capsys, "generate", "--category", "trcuk", "--out", out)
+    assert_usage_error(code, err, "Did you mean 'truck'")
+    code, _, err = run(capsys, "generate", "--category", "truck", "--backend", "gpt", "--out", out)
+    assert_usage_error(code, err, "llm_backends has no 'gpt'")
+    code, _, err = run(capsys, "generate", "--category", "truck", "--strategy", "resampel",
+                       "--out", out)  # fmt: skip
+    assert_usage_error(code, err, "Did you mean")
+    code, _, err = run(capsys, "generate", "--category", "truck", "--responses", "x", "--out", out)
+    assert_usage_error(code, err, "--backend replay")
+    code, _, err = run(capsys, "generate", "--category", "truck", "--out", tmp_path / "a" / "b")
+    assert_usage_error(code, err, "does not exist")
 
 
-def test_plan_fails_validation_with_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
-    from prompt2craft.llm.offline import ReplayBackend
+def test_generate_with_replayed_answers_re_prompts_and_exits_1(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    answers = tmp_path / "answers"
+    answers.mkdir()
+    for index in range(3):
+        (answers / f"{index}.md").write_text("no plan here", encoding="utf-8")
+    code, text, err = run(capsys, "generate", "--category", "truck", "--backend", "replay",
+                          "--responses", answers, "--out", tmp_path / "o")  # fmt: skip
+    assert code == 1, err
+    assert err.count("failed at format") == 3  # resample: 1 + 2 re-prompts
+    assert "[format.no_json]" in text
+    saved = json.loads((tmp_path / "o" / "attempts.json").read_text())
+    assert len(saved["attempts"]) == 3 and not saved["ok"]
+
+
+def test_generate_with_a_config_file_and_flags(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    config = REPO / "configs" / "default.toml"
+    code, _, err = run(capsys, "generate", "--category", "table", "--config", config,
+                          "--strategy", "none", "--out", tmp_path / "o", "--json")  # fmt: skip
+    assert code == 0, err
+    saved = json.loads((tmp_path / "o" / "attempts.json").read_text())
+    assert saved["config"]["strategy"] == {"type": "none.v1"}
+
+
+def test_generate_internal_error_is_exit_70_without_a_traceback(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     from prompt2craft.registry import llm_backends
 
-    llm_backends.register("test_prose.v1", lambda: ReplayBackend(responses=["no plan here"]))
+    class Broken:
+        def complete(self, request: object) -> object:
+            raise ZeroDivisionError("a bug")
+
+    llm_backends.register("test_broken.v1", Broken)
     try:
-        code, text, _ = run(capsys, "plan", "truck", "--backend", "test_prose")
+        code, _, err = run(capsys, "generate", "--category", "truck", "--backend",
+                           "test_broken", "--out", tmp_path / "o")  # fmt: skip
+        assert code == 70 and "Traceback" not in err and "--debug" in err
+        code, _, err = run(capsys, "generate", "--category", "truck", "--backend",
+                           "test_broken", "--out", tmp_path / "o", "--debug")  # fmt: skip
+        assert code == 70 and "Traceback" in err
     finally:
-        llm_backends.unregister("test_prose.v1")
-    assert code == 1 and "[format.no_json]" in text
+        llm_backends.unregister("test_broken.v1")
 
 
 # ----------------------------------------------------------------------------------------- position
@@ -570,13 +624,6 @@ def test_simulate_prints_the_measurements_and_fails_with_exit_1(
     assert code == 0 and '"first_contact": "Head_1"' in out
     code, out, _ = run(capsys, "simulate", str(hammer_plan), "--function", "rolling")
     assert code == 1 and "failed the physics stage" in out  # pushed, a hammer falls over
-
-
-def test_plan_runs_the_category_function_test(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, _ = run(capsys, "plan", "bus", "--json")
-    assert code == 0 and json.loads(out)["stages"] == ["format", "position", "physics"]
-    code, out, _ = run(capsys, "plan", "bus", "--json", "--no-physics")
-    assert code == 0 and json.loads(out)["stages"] == ["format", "position"]
 
 
 def test_export_mjcf_loads_in_mujoco(

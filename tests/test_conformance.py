@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from loopback_llm import LoopbackLLM, Reply, loopback_server_fixture
 from parts import box, position_context
 
 import prompt2craft as p2c
@@ -22,10 +23,17 @@ ALL_ENTRIES = [
     for name in registry.names()
 ]
 
+__all__ = ["loopback_server_fixture"]  # the fixture, used by name
+
+HAMMER = p2c.get_category("hammer").template_json()
+
 # Options a backend needs to be constructed offline; others are built without arguments.
 BACKEND_OPTIONS: dict[str, dict[str, Any]] = {
-    "replay.v1": {"responses": [p2c.get_category("hammer").template_json()]},
+    "replay.v1": {"responses": [HAMMER]},
+    "scripted.v1": {"script": [HAMMER]},
 }
+NETWORK_BACKENDS = {"litellm.v1"}
+"""Backends that talk HTTP: built against the loopback server (``api_base``), never a provider."""
 
 
 def entries(registry: Registry) -> list[Any]:
@@ -44,8 +52,16 @@ def test_every_component_is_named_described_and_retrievable(registry: Registry, 
 
 
 @pytest.mark.parametrize("name", entries(p2c.llm_backends))
-def test_llm_backend_answers_a_request(name: str) -> None:
-    backend = p2c.llm_backends.get(name)(**BACKEND_OPTIONS.get(name, {}))
+def test_llm_backend_answers_a_request(
+    name: str, loopback_server: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    options = dict(BACKEND_OPTIONS.get(name, {}))
+    if name in NETWORK_BACKENDS:
+        monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
+        loopback_server.reset()
+        loopback_server.default = Reply(text=HAMMER)
+        options.update(model="openai/loopback", api_base=loopback_server.url, api_key="sk-x")
+    backend = p2c.llm_backends.build({"type": name, **options})
     assert isinstance(backend, LLMBackend)
     prompt = p2c.build_prompt("hammer")
     response = backend.complete(
@@ -116,7 +132,7 @@ def _broken_position_context() -> ValidationContext:
 
 @pytest.mark.parametrize("name", entries(p2c.validators))
 def test_validator_passes_every_shipped_template(name: str) -> None:
-    validator = p2c.validators.get(name)
+    validator = p2c.validators.build(name)
     assert validator.stage in ("format", "position")
     for category in p2c.categories.names():
         report = validator.check(_template_context(category))
@@ -128,7 +144,7 @@ def test_validator_passes_every_shipped_template(name: str) -> None:
 def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> None:
     from prompt2craft.plan.parse import FORMAT_CODES
 
-    validator = p2c.validators.get(name)
+    validator = p2c.validators.build(name)
     if validator.stage == "format":
         context = _broken_format_context()
     else:
@@ -145,16 +161,18 @@ def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> No
 
 @pytest.mark.parametrize("name", entries(p2c.function_tests))
 def test_function_test_is_complete_and_passes_its_templates(name: str) -> None:
-    from prompt2craft.physics.simulation import FunctionTest, run_function_test
+    from prompt2craft.physics.function_test import FunctionTest
+    from prompt2craft.physics.stage import run_function_test
     from prompt2craft.registry import split_version
 
-    test = p2c.function_tests.get(name)
-    assert isinstance(test, FunctionTest)
+    test = p2c.function_tests.build(name)
+    assert isinstance(test, FunctionTest) and issubclass(p2c.function_tests.get(name), FunctionTest)
+    assert test.describe(), f"{name} needs a description for the prompt"
     base = split_version(name)[0]
     for category in p2c.categories.names():
         if p2c.get_category(category).function == base:
             result = run_function_test(name, place(p2c.get_category(category).template).assembly)
-            assert result.success, (category, result.report)
+            assert result.ok, (category, result.report)
             assert result.report.stage == "physics"
     if p2c.function_tests.entry(name).source == "builtin":  # its codes are documented
         assert f"`physics.{base}." in FAILURE_DOCS
@@ -168,3 +186,21 @@ def test_category_is_complete(name: str) -> None:
     assert category.heuristics.minimal_parts and category.heuristics.constraint
     assert p2c.parse_plan(category.template_json()).ok
     assert p2c.build_prompt(name).messages
+
+
+@pytest.mark.parametrize("name", entries(p2c.strategies))
+def test_strategy_stops_within_its_budget(name: str) -> None:
+    """Fed failure after failure, a strategy re-prompts with prompts that follow the first, then
+    stops; ``max_attempts()`` bounds the chain and a passing attempt is never re-prompted."""
+    from prompt2craft.pipeline.strategies import Turn
+
+    strategy = p2c.strategies.build(name)
+    first = p2c.build_prompt("hammer")
+    failed = p2c.judge("no plan here")
+    history = [Turn(first, "no plan here", failed)]
+    while (following := strategy.next_prompt(history)) is not None:
+        assert following.attempt == history[-1].prompt.attempt + 1
+        assert following.messages[:2] == first.messages[:2]
+        history.append(Turn(following, "no plan here", failed))
+        assert len(history) <= strategy.max_attempts() <= 10
+    assert p2c.to_config(strategy)["type"] == p2c.strategies.entry(name).name

@@ -62,3 +62,13 @@ def test_exported_plan_schema_is_current() -> None:
     """docs/plan-schema.json is what `prompt2craft schema` prints; regenerate it if this fails."""
     shipped = json.loads((EXAMPLES.parent / "docs" / "plan-schema.json").read_text())
     assert shipped == p2c.plan_json_schema(), "run: prompt2craft schema --out docs/plan-schema.json"
+
+
+def test_pipeline_notebook_runs_offline_and_saves(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    result = load("pipeline_notebook").main("offline", str(tmp_path / "out"))
+    assert result.ok and result.category == "truck"
+    assert (tmp_path / "out" / "craft.glb").is_file()
+    assert p2c.CraftResult.load(tmp_path / "out") == result
+    assert "truck (rolling): ok" in capsys.readouterr().out

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import prompt2craft as p2c
-from prompt2craft.physics.simulation import run_function_test
+from prompt2craft.physics.stage import run_function_test
 
 SCENE = p2c.default_scene()
 OBJECTS = SCENE.names
@@ -57,8 +57,13 @@ def test_no_plan_escapes_the_classified_failures(case: tuple[str, list[dict[str,
         assert not position.ok
         return
     result = run_function_test(p2c.get_category(category).function, position.assembly)
-    assert result.success == (not result.report.failures)
+    assert result.ok == (not result.report.failures)
     assert all(code.startswith("physics.") for code in result.report.codes)
+    verdict = p2c.judge(parts, category=category)  # the same stages, chained
+    if position.ok:
+        assert verdict.ok == result.ok and verdict.codes == result.report.codes
+    else:
+        assert verdict.failed_stage == "position" and verdict.codes == position.report.codes
 
 
 def test_a_hole_physics_cannot_model_is_a_classified_failure() -> None:

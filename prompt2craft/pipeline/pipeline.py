@@ -1,0 +1,497 @@
+"""``Pipeline``: image → prompt → LLM → judge, re-prompts, best of N → ``CraftResult``."""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.pipeline.judge import Judge, resolve_function_test, resolve_scene, settings_of
+from prompt2craft.pipeline.result import Attempt, CraftResult, redact_messages
+from prompt2craft.pipeline.strategies import Turn
+from prompt2craft.pipeline.verdict import Verdict
+
+if TYPE_CHECKING:
+    from prompt2craft.category import Category
+    from prompt2craft.llm.base import LLMRequest, LLMResponse
+    from prompt2craft.prompt import Prompt, PromptTemplates
+    from prompt2craft.scene import Scene
+
+Select = Literal["first", "best"]
+
+MAX_CONFIG_BYTES = 1024 * 1024
+"""The largest pipeline config file read (bytes)."""
+
+OPTIONS = (
+    "backend",
+    "strategy",
+    "samples",
+    "select",
+    "concurrency",
+    "scene",
+    "prompts",
+    "validators",
+    "function_test",
+    "physics",
+    "limits",
+    "placement",
+    "cache",
+    "max_image_side_px",
+)
+"""The keyword options of ``Pipeline`` (and the keys of its config)."""
+
+
+class Pipeline:
+    """The paper's method as one object: prompt, LLM, stages, re-prompts, best of N.
+
+    Every slot takes a registered name, a spec dict ``{"type": name, **options}`` or a live
+    object; the pipeline builds its components once, so registering a component later never
+    changes what an existing pipeline does.
+
+    Args:
+        backend: The LLM backend. A name (``"offline"``), a spec, an object, or a litellm model
+            string (``"openai/o4-mini-2025-04-16"``, ``"anthropic/…"``, ``"ollama/…"``).
+        strategy: The re-prompt strategy (``none``, ``resample``, ``feedback-presim``,
+            ``feedback`` or a registered one; see ``prompt2craft.pipeline.strategies``).
+        samples: Independent chains run concurrently (best-of-N); 1 is the paper's protocol.
+        select: ``"first"``: the first chain whose attempt passes wins, the others are
+            cancelled; ``"best"``: every chain runs to its end and the best attempt wins. The
+            score, in order: passed every stage; stage reached (physics > position > format >
+            llm); fewer failures; lower sample index; earlier attempt. When no attempt passes,
+            the result's ``chosen`` attempt is the best by the same score.
+        concurrency: LLM requests in flight at once (default: ``samples``).
+        scene: The available objects: a ``Scene``, a scene file, or None for the default.
+        prompts: Prompt templates: a ``PromptTemplates``, a folder of ``system.txt`` /
+            ``initial.txt`` / ``feedback.txt``, or None for the packaged ones.
+        validators: Format and position validators that run (names, specs or objects); None
+            for ``DEFAULT_VALIDATORS``.
+        function_test: The physics test for every run (name, spec or object); None uses the
+            test registered under the run's function (the category's by default), pinned to
+            the versions registered when the pipeline was made.
+        physics: ``PhysicsSettings`` or a dict of them (paper defaults).
+        limits: ``FailureLimits`` or a dict (shared physics failure thresholds).
+        placement: ``PlacementSettings`` or a dict.
+        cache: A folder for ``CachedBackend`` (answers on disk, keyed on the whole request);
+            None for no cache.
+        max_image_side_px: Longest image side sent to the LLM (pixels; default 1024).
+
+    Example:
+        >>> pipe = Pipeline("openai/o4-mini-2025-04-16", strategy="resample")  # doctest: +SKIP
+        >>> result = pipe.run("hammer", image="hammer.jpg")                      # doctest: +SKIP
+        >>> result.ok, result.to_pandas()                                         # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        backend: Any = "offline",
+        *,
+        strategy: Any = "resample",
+        samples: int = 1,
+        select: Select = "first",
+        concurrency: int | None = None,
+        scene: Scene | str | os.PathLike[str] | None = None,
+        prompts: PromptTemplates | str | os.PathLike[str] | None = None,
+        validators: Any = None,
+        function_test: Any = None,
+        physics: Any = None,
+        limits: Any = None,
+        placement: Any = None,
+        cache: str | os.PathLike[str] | None = None,
+        max_image_side_px: int | None = None,
+    ) -> None:
+        from prompt2craft.llm import get_backend
+        from prompt2craft.physics.settings import PhysicsSettings
+        from prompt2craft.physics.simulation import FailureLimits
+        from prompt2craft.placement import PlacementSettings
+        from prompt2craft.registry import function_tests, strategies
+        from prompt2craft.validation import build_validators
+
+        self._args: dict[str, Any] = {
+            "backend": backend,
+            "strategy": strategy,
+            "samples": samples,
+            "select": select,
+            "concurrency": concurrency,
+            "scene": scene,
+            "prompts": prompts,
+            "validators": validators,
+            "function_test": function_test,
+            "physics": physics,
+            "limits": limits,
+            "placement": placement,
+            "cache": cache,
+            "max_image_side_px": max_image_side_px,
+        }
+        self.samples = _positive(samples, "samples")
+        if select not in ("first", "best"):
+            raise ConfigurationError(f"select must be 'first' or 'best', got {select!r}")
+        self.select: Select = select
+        self.concurrency = _positive(concurrency or self.samples, "concurrency")
+        self.max_image_side_px = _positive(max_image_side_px or 1024, "max_image_side_px")
+        self.scene = resolve_scene(scene)
+        self.prompts = _prompts(prompts)
+        self.validators = tuple(
+            [*build_validators("format", validators), *build_validators("position", validators)]
+        )
+        self.function_test = (
+            resolve_function_test(function_test) if function_test is not None else None
+        )
+        self._tests = {entry.base: entry.name for entry in function_tests.latest()}
+        self.physics = settings_of(PhysicsSettings, physics, "physics")
+        self.limits = settings_of(FailureLimits, limits, "limits")
+        self.placement = settings_of(PlacementSettings, placement, "placement")
+        self.strategy = strategies.build(strategy)
+        if not callable(getattr(self.strategy, "next_prompt", None)):
+            raise ConfigurationError(
+                f"strategy {self.strategy!r} has no next_prompt(history) method; subclass "
+                f"prompt2craft.pipeline.strategies.Strategy"
+            )
+        self.llm = get_backend(backend)
+        self.cache_path = Path(cache) if cache is not None else None
+        if self.cache_path is not None:
+            from prompt2craft.pipeline.cache import CachedBackend
+
+            self.llm = CachedBackend(self.llm, self.cache_path)
+
+    # ------------------------------------------------------------------ config
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any] | str | os.PathLike[str]) -> Pipeline:
+        """A pipeline from a config dict or a TOML file (keys: ``OPTIONS``).
+
+        Relative paths in a file (``scene``, ``prompts``, ``cache``) are relative to the file.
+
+        Raises:
+            ConfigurationError: unreadable file, bad TOML, an unknown key (the message lists
+                the accepted ones), or a bad component spec.
+        """
+        base: Path | None = None
+        if not isinstance(config, dict):
+            base = Path(config).parent
+            config = _read_toml(Path(config))
+        unknown = sorted(set(config) - set(OPTIONS))
+        if unknown:
+            raise ConfigurationError(
+                f"unknown pipeline setting(s) {', '.join(map(repr, unknown))}; the settings are: "
+                f"{', '.join(OPTIONS)}"
+            )
+        values = dict(config)
+        if base is not None:
+            for key in ("scene", "prompts", "cache"):
+                value = values.get(key)
+                if isinstance(value, str) and value != "default" and not Path(value).is_absolute():
+                    values[key] = str(base / value)
+        return cls(**values)
+
+    def to_config(self) -> dict[str, Any]:
+        """The pipeline as plain data (specs of its components; never an API key).
+
+        Raises:
+            ConfigurationError: a component was given as an object with no spec, or the scene
+                or prompt templates as objects (give their files to make a config).
+        """
+        from prompt2craft.pipeline.cache import public_spec
+        from prompt2craft.registry import to_config
+
+        backend = self.llm.backend if self.cache_path is not None else self.llm  # type: ignore[attr-defined]
+        config: dict[str, Any] = {
+            "backend": public_spec(to_config(backend)),
+            "strategy": to_config(self.strategy),
+            "samples": self.samples,
+            "select": self.select,
+            "concurrency": self.concurrency,
+            "scene": _path_setting(self._args["scene"], "scene"),
+            "prompts": _path_setting(self._args["prompts"], "prompts"),
+            "validators": [to_config(v) for v in self.validators],
+            "max_image_side_px": self.max_image_side_px,
+        }
+        if self.function_test is not None:
+            config["function_test"] = _test_config(self.function_test[0])
+        for name in ("physics", "limits", "placement"):
+            value = getattr(self, name)
+            if value is not None:
+                config[name] = dataclasses.asdict(value)
+        if self.cache_path is not None:
+            config["cache"] = str(self.cache_path)
+        return config
+
+    def save_config(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``to_config()`` as a TOML file (atomically)."""
+        from prompt2craft.files import write_text_atomic
+        from prompt2craft.pipeline.toml_writer import dumps
+
+        return write_text_atomic(path, dumps(self.to_config()))
+
+    def replace(self, **changes: Any) -> Pipeline:
+        """A new pipeline with some options changed, e.g. ``pipe.replace(strategy="none")``."""
+        unknown = sorted(set(changes) - set(OPTIONS))
+        if unknown:
+            raise ConfigurationError(
+                f"Pipeline has no option {', '.join(map(repr, unknown))}; options: "
+                f"{', '.join(OPTIONS)}"
+            )
+        return Pipeline(**{**self._args, **changes})
+
+    def __repr__(self) -> str:
+        test = self.function_test[1] if self.function_test else "the category's"
+        return (
+            f"Pipeline(backend={self.llm!r}, strategy={self.strategy!r}, samples={self.samples}, "
+            f"select={self.select!r}, function_test={test}, scene={self.scene.name!r})"
+        )
+
+    # ------------------------------------------------------------------ judging
+
+    def judge_for(self, category: Category | str, function: str | None = None) -> Judge:
+        """The judge this pipeline uses for a category (and function)."""
+        from prompt2craft.category import get_category
+
+        chosen = get_category(category) if isinstance(category, str) else category
+        if self.function_test is not None:
+            spec, name = self.function_test
+        else:
+            wanted = function or chosen.function
+            spec, name = resolve_function_test(self._tests.get(wanted, wanted))
+        return Judge(
+            scene=self.scene,
+            validators=self.validators,
+            function_test=spec,
+            function_test_name=name,
+            physics=self.physics,
+            limits=self.limits,
+            placement=self.placement,
+        )
+
+    def judge(
+        self, answer: Any, category: Category | str, *, function: str | None = None, seed: int = 0
+    ) -> Verdict:
+        """Judge one answer with this pipeline's stages (no LLM call)."""
+        return self.judge_for(category, function)(answer, seed=seed)
+
+    # ------------------------------------------------------------------ running
+
+    def run(
+        self,
+        category: Category | str,
+        image: Any = None,
+        function: str | None = None,
+        seed: int = 0,
+        on_attempt: Callable[[Attempt], None] | None = None,
+    ) -> CraftResult:
+        """Generate a craft: see ``arun``. Works inside a running event loop too (Jupyter)."""
+        coroutine = self.arun(
+            category, image=image, function=function, seed=seed, on_attempt=on_attempt
+        )
+        try:
+            asyncio.get_running_loop()
+        except RuntimeError:
+            return asyncio.run(coroutine)
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:  # a loop runs here: use another
+            return pool.submit(asyncio.run, coroutine).result()
+
+    async def arun(
+        self,
+        category: Category | str,
+        image: Any = None,
+        function: str | None = None,
+        seed: int = 0,
+        on_attempt: Callable[[Attempt], None] | None = None,
+    ) -> CraftResult:
+        """Generate a craft for ``category`` from ``image``, re-prompting as the strategy says.
+
+        Args:
+            category: A category name or object (template, heuristics, function).
+            image: The object's photo (path, bytes, PIL image or array); None for a text-only
+                prompt (a typical object of the category).
+            function: The target function (default: the category's).
+            seed: The run's seed: sent with each request (``LLMRequest.seed``; the offline
+                planner's variations and the cache key use it) and the physics tests' seed.
+            on_attempt: Called with each ``Attempt`` as it finishes (e.g. to print progress).
+
+        Returns:
+            A ``CraftResult`` with every attempt; ``ok`` when one passed every stage.
+
+        Raises:
+            LLMError: the provider failed (authentication, unreachable, retries exhausted).
+            ImageError: the image cannot be used.
+        """
+        from prompt2craft.category import get_category
+        from prompt2craft.prompt import build_prompt
+
+        start = time.perf_counter()
+        chosen = get_category(category) if isinstance(category, str) else category
+        judge = self.judge_for(chosen, function)
+        prompt = build_prompt(
+            chosen,
+            image,
+            scene=self.scene,
+            function=function or chosen.function,
+            templates=self.prompts,
+            max_side_px=self.max_image_side_px,
+            function_description=judge.describe_function(),
+        )
+        attempts: list[Attempt] = []
+        gate = asyncio.Semaphore(self.concurrency)
+
+        async def chain(sample: int) -> Attempt:
+            history: list[Turn] = []
+            current: Prompt = prompt
+            while True:
+                request = current.to_request(seed=seed).model_copy(update={"sample": sample})
+                async with gate:
+                    response = await self._complete(request)
+                judge_start = time.perf_counter()
+                verdict = judge.llm_failure(response) or await asyncio.to_thread(
+                    judge, response.text, seed=seed
+                )
+                attempt = _attempt(sample, current, response, verdict, judge_start)
+                attempts.append(attempt)
+                if on_attempt is not None:
+                    on_attempt(attempt)
+                if verdict.ok:
+                    return attempt
+                history.append(Turn(current, response.text, verdict))
+                following = self.strategy.next_prompt(history)
+                if following is None:
+                    return attempt
+                current = following
+
+        tasks = [asyncio.create_task(chain(sample)) for sample in range(self.samples)]
+        try:
+            for finished in asyncio.as_completed(tasks):
+                last = await finished
+                if last.ok and self.select == "first":
+                    break
+        finally:
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+        best = max(attempts, key=_score) if attempts else None
+        return CraftResult(
+            category=chosen.name,
+            function=function or chosen.function,
+            function_test=judge.function_test_name,
+            ok=best is not None and best.ok,
+            chosen=(best.sample, best.index) if best is not None else None,
+            attempts=tuple(attempts),
+            seed=seed,
+            config=self._config_or_empty(),
+            wall_s=time.perf_counter() - start,
+        )
+
+    async def _complete(self, request: LLMRequest) -> LLMResponse:
+        start = time.perf_counter()
+        if hasattr(self.llm, "acomplete"):
+            response = await self.llm.acomplete(request)
+        else:
+            response = await asyncio.to_thread(self.llm.complete, request)
+        from prompt2craft.llm.base import LLMResponse
+
+        if not isinstance(response, LLMResponse):
+            from prompt2craft.errors import LLMError
+
+            raise LLMError(
+                f"backend {self.llm!r} returned {type(response).__name__}, not an LLMResponse"
+            )
+        if not response.cached and not response.latency_s:
+            response = response.model_copy(update={"latency_s": time.perf_counter() - start})
+        return response
+
+    def _config_or_empty(self) -> dict[str, Any]:
+        try:
+            return self.to_config()
+        except ConfigurationError:  # a live object without a spec: the result says so
+            return {"note": "this pipeline holds components without a spec (live objects)"}
+
+
+def _attempt(
+    sample: int, prompt: Prompt, response: LLMResponse, verdict: Verdict, judge_start: float
+) -> Attempt:
+    return Attempt(
+        sample=sample,
+        index=prompt.attempt,
+        feedback_given=prompt.feedback_given,
+        messages=redact_messages(prompt.messages),
+        answer=response.text,
+        finish_reason=response.finish_reason,
+        model=response.model,
+        usage=dict(response.usage),
+        latency_s=response.latency_s,
+        cost_usd=response.cost_usd,
+        cached=response.cached,
+        retries=response.retries,
+        judge_s=time.perf_counter() - judge_start,
+        verdict=verdict,
+    )
+
+
+def _score(attempt: Attempt) -> tuple[bool, int, int, int, int]:
+    """Higher is better: passed, stage reached, fewer failures, lower sample, earlier attempt."""
+    verdict = attempt.verdict
+    return (
+        verdict.ok,
+        verdict.stage_reached,
+        -len(verdict.failures),
+        -attempt.sample,
+        -attempt.index,
+    )
+
+
+def _positive(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigurationError(f"{name} must be a whole number >= 1, got {value!r}")
+    return value
+
+
+def _prompts(value: Any) -> PromptTemplates:
+    from prompt2craft.prompt import PromptTemplates
+
+    if value is None or value == "default":
+        return PromptTemplates.default()
+    if isinstance(value, PromptTemplates):
+        return value
+    if isinstance(value, str | os.PathLike):
+        return PromptTemplates.from_dir(value)
+    raise ConfigurationError(
+        f"prompts must be a PromptTemplates, a folder of prompt templates or 'default'; got "
+        f"{type(value).__name__}"
+    )
+
+
+def _path_setting(value: Any, name: str) -> str:
+    if value is None or value == "default":
+        return "default"
+    if isinstance(value, str | os.PathLike):
+        return str(value)
+    raise ConfigurationError(
+        f"the {name} was given as an object, which a config cannot hold: give the path of its "
+        f"file (or folder) instead"
+    )
+
+
+def _test_config(test: Any) -> dict[str, Any]:
+    from prompt2craft.registry import to_config
+
+    return dict(test) if isinstance(test, dict) else to_config(test)
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    import sys
+
+    from prompt2craft.files import read_bounded
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    data = read_bounded(path, MAX_CONFIG_BYTES, "pipeline config")
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as error:
+        raise ConfigurationError(f"cannot read the pipeline config {path}: {error}") from None

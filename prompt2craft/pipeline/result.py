@@ -1,0 +1,392 @@
+"""``CraftResult``: every attempt of a run, the chosen craft, and how to save and view it."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import json
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.files import read_bounded, write_atomic
+from prompt2craft.pipeline.verdict import Verdict
+
+if TYPE_CHECKING:
+    import pandas
+    import trimesh
+
+    from prompt2craft.assembly import Assembly
+    from prompt2craft.plan.models import CraftPlan
+
+RESULT_FILE = "attempts.json"
+"""The file of ``CraftResult.save`` that ``load`` reads back (the whole result)."""
+
+MAX_RESULT_BYTES = 256 * 1024 * 1024
+"""The largest ``attempts.json`` that ``CraftResult.load`` reads (bytes)."""
+
+
+class Attempt(BaseModel):
+    """One request to the LLM and what the stages decided about its answer.
+
+    Attributes:
+        sample: Which independent chain (best-of-N) it belongs to, 0..N-1.
+        index: 0 for the chain's first attempt, +1 per re-prompt.
+        feedback_given: True when the prompt carried the previous failure as feedback.
+        messages: The chat messages sent (images shown as a digest, never secrets).
+        answer: The raw answer text.
+        finish_reason: Why the model stopped (``length``: truncated).
+        model: The model that answered.
+        usage: Token counts where known.
+        latency_s: Wall time of the LLM call (s; 0 for a cached answer).
+        cost_usd: Cost where known.
+        cached: True when the answer came from the cache.
+        retries: Retries of the call (429 / 5xx / timeouts).
+        judge_s: Wall time of the stages (s).
+        verdict: What the stages decided.
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    sample: int
+    index: int
+    feedback_given: bool = False
+    messages: list[dict[str, Any]] = Field(default_factory=list)
+    answer: str = ""
+    finish_reason: str = "stop"
+    model: str = ""
+    usage: dict[str, int] = Field(default_factory=dict)
+    latency_s: float = 0.0
+    cost_usd: float | None = None
+    cached: bool = False
+    retries: int = 0
+    judge_s: float = 0.0
+    verdict: Verdict
+
+    @property
+    def ok(self) -> bool:
+        """True when the answer passed every stage."""
+        return self.verdict.ok
+
+    def line(self) -> str:
+        """One line for a log: sample, attempt, verdict, timings."""
+        cached = ", cached" if self.cached else ""
+        return (
+            f"sample {self.sample} attempt {self.index + 1}"
+            f"{' (feedback)' if self.feedback_given else ''}: {self.verdict.summary()} "
+            f"[llm {self.latency_s:.2f} s{cached}, stages {self.judge_s:.2f} s]"
+        )
+
+
+class CraftResult(BaseModel):
+    """The outcome of ``Pipeline.run``: every attempt, the chosen craft and ``ok``.
+
+    Attributes:
+        category: The object category.
+        function: The target function.
+        function_test: The function test's registered name (e.g. ``rolling.v1``).
+        ok: True when some attempt passed every stage (its craft is ``craft``).
+        chosen: ``(sample, index)`` of the chosen attempt: the winner, or when none passed, the
+            one that got furthest (see ``Pipeline``'s ``select``); None without attempts.
+        attempts: Every finished attempt, in the order they finished.
+        seed: The run's seed.
+        config: The pipeline's configuration (``Pipeline.to_config()``; no secrets).
+        wall_s: Wall time of the run (s).
+        files: After ``save``: each file written, or why it was skipped.
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    category: str
+    function: str
+    function_test: str | None = None
+    ok: bool
+    chosen: tuple[int, int] | None = None
+    attempts: tuple[Attempt, ...] = ()
+    seed: int = 0
+    config: dict[str, Any] = Field(default_factory=dict)
+    wall_s: float = 0.0
+    files: dict[str, str] = Field(default_factory=dict)
+
+    # ------------------------------------------------------------------ reading
+
+    @property
+    def final(self) -> Attempt | None:
+        """The chosen attempt (see ``chosen``)."""
+        if self.chosen is None:
+            return None
+        return next(a for a in self.attempts if (a.sample, a.index) == tuple(self.chosen))
+
+    @property
+    def verdict(self) -> Verdict | None:
+        """The chosen attempt's verdict."""
+        final = self.final
+        return final.verdict if final is not None else None
+
+    @property
+    def plan(self) -> CraftPlan | None:
+        """The chosen attempt's plan (None when it did not parse)."""
+        verdict = self.verdict
+        return verdict.plan if verdict is not None else None
+
+    @property
+    def assembly(self) -> Assembly | None:
+        """The chosen attempt's posed craft (None when it could not be placed)."""
+        verdict = self.verdict
+        return verdict.assembly if verdict is not None else None
+
+    @property
+    def requests(self) -> int:
+        """LLM requests made (cached answers included)."""
+        return len(self.attempts)
+
+    @property
+    def cost_usd(self) -> float | None:
+        """Total known cost (None when no attempt's cost is known)."""
+        costs = [a.cost_usd for a in self.attempts if a.cost_usd is not None]
+        return sum(costs) if costs else None
+
+    def usage(self) -> dict[str, int]:
+        """Token counts summed over the attempts."""
+        total: dict[str, int] = {}
+        for attempt in self.attempts:
+            for key, value in attempt.usage.items():
+                total[key] = total.get(key, 0) + int(value)
+        return total
+
+    def summary(self) -> str:
+        """A few lines: verdict, attempts, cost."""
+        head = (
+            f"{self.category} ({self.function}): "
+            + ("ok" if self.ok else "no craft passed every stage")
+            + f" after {self.requests} attempt(s) in {self.wall_s:.2f} s"
+        )
+        lines = [head]
+        lines += [f"  {attempt.line()}" for attempt in self.attempts]
+        if self.cost_usd is not None:
+            lines.append(f"  cost: ${self.cost_usd:.4f}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+    def __repr__(self) -> str:
+        return (
+            f"CraftResult(category={self.category!r}, ok={self.ok}, attempts={self.requests}, "
+            f"chosen={self.chosen}, function_test={self.function_test!r})"
+        )
+
+    def to_pandas(self) -> pandas.DataFrame:
+        """One row per attempt: sample, attempt, stage reached, codes, timings, usage.
+
+        Needs pandas (``pip install "prompt2craft[pandas]"``).
+        """
+        try:
+            import pandas
+        except ImportError:
+            raise ConfigurationError(
+                'to_pandas needs pandas: pip install "prompt2craft[pandas]" (or pandas)'
+            ) from None
+
+        rows = []
+        for attempt in self.attempts:
+            verdict = attempt.verdict
+            rows.append(
+                {
+                    "sample": attempt.sample,
+                    "attempt": attempt.index,
+                    "ok": verdict.ok,
+                    "failed_stage": verdict.failed_stage,
+                    "codes": ", ".join(verdict.codes),
+                    "parts": len(verdict.plan) if verdict.plan is not None else None,
+                    "feedback_given": attempt.feedback_given,
+                    "cached": attempt.cached,
+                    "finish_reason": attempt.finish_reason,
+                    "latency_s": attempt.latency_s,
+                    "judge_s": attempt.judge_s,
+                    "cost_usd": attempt.cost_usd,
+                    **{f"tokens_{k}": v for k, v in attempt.usage.items()},
+                }
+            )
+        return pandas.DataFrame(rows)
+
+    # ------------------------------------------------------------------ viewing
+
+    def show(self) -> trimesh.Scene:
+        """The chosen craft as a trimesh scene (``.show()`` it in a notebook for a 3D view).
+
+        Raises:
+            ConfigurationError: no attempt could be placed, so there is no craft to show.
+        """
+        import trimesh
+
+        from prompt2craft.geometry.export import part_colors
+        from prompt2craft.geometry.kernel import get_kernel
+
+        assembly = self._placed("show")
+        kernel = get_kernel("manifold")
+        colors = part_colors(assembly)
+        scene = trimesh.Scene()
+        for part in assembly:
+            mesh = kernel.part_mesh(part).copy()
+            mesh.visual.face_colors = [*colors[part.name], 255]
+            scene.add_geometry(mesh, geom_name=part.name)
+        return scene
+
+    def render(self, *, width: int = 480, height: int = 360, camera: str = "iso") -> bytes:
+        """A PNG picture of the chosen craft (offscreen MuJoCo; raises ``RenderError`` without
+        OpenGL)."""
+        from prompt2craft.physics.render import render_png
+
+        return render_png(self._placed("render"), width=width, height=height, camera=camera)
+
+    def _repr_html_(self) -> str:
+        picture = ""
+        if self.assembly is not None:
+            try:
+                data = base64.b64encode(self.render(width=320, height=240)).decode("ascii")
+                picture = f'<img src="data:image/png;base64,{data}" style="float:right"/>'
+            except Exception as error:  # no GL in this notebook: the summary is still useful
+                picture = f"<i>(no picture: {html.escape(str(error).splitlines()[0])})</i>"
+        rows = "".join(
+            f"<tr><td>{a.sample}</td><td>{a.index + 1}</td><td>{'ok' if a.ok else 'failed'}</td>"
+            f"<td>{html.escape(a.verdict.failed_stage or '')}</td>"
+            f"<td>{html.escape(', '.join(a.verdict.codes))}</td>"
+            f"<td>{a.latency_s:.2f}</td><td>{'yes' if a.cached else ''}</td></tr>"
+            for a in self.attempts
+        )
+        verdict = "ok" if self.ok else "no craft passed every stage"
+        return (
+            f"<div>{picture}<b>{html.escape(self.category)}</b> "
+            f"({html.escape(self.function)}): {verdict}, {self.requests} attempt(s), "
+            f"{self.wall_s:.2f} s"
+            "<table><tr><th>sample</th><th>attempt</th><th>result</th><th>stage</th>"
+            f"<th>codes</th><th>LLM s</th><th>cached</th></tr>{rows}</table></div>"
+        )
+
+    def _placed(self, what: str) -> Assembly:
+        assembly = self.assembly
+        if assembly is None:
+            raise ConfigurationError(
+                f"nothing to {what}: no attempt of this result could be placed (see "
+                f"result.attempts for why)"
+            )
+        return assembly
+
+    # ------------------------------------------------------------------ files
+
+    def save(self, folder: str | os.PathLike[str]) -> CraftResult:
+        """Write the result to ``folder`` (created if missing; its parent must exist).
+
+        Files: ``attempts.json`` (this whole result: every attempt with its messages, answer and
+        verdict; ``load`` reads it), and for a chosen attempt that could be placed:
+        ``craft.json`` (its plan, the paper's JSON), ``craft.glb`` (one node per part),
+        ``craft.xml`` (the MuJoCo model, MJCF) and ``render.png`` (skipped, with the reason in
+        ``files``, when no OpenGL is available). Every file is written atomically; existing
+        files are replaced.
+
+        Returns:
+            The result with ``files`` saying what was written or skipped.
+
+        Raises:
+            ConfigurationError: the folder cannot be created or written.
+        """
+        target = Path(folder)
+        _make_folder(target)
+        files: dict[str, str] = {}
+        outputs: dict[Path, bytes] = {}
+        assembly, plan = self.assembly, self.plan
+        if plan is not None:
+            outputs[target / "craft.json"] = plan.to_json().encode("utf-8")
+            files["craft.json"] = "the chosen plan (paper JSON)"
+        if assembly is not None:
+            from prompt2craft.geometry.export import export_assembly
+            from prompt2craft.physics.model import build_model
+
+            settings = self.config.get("physics")
+            physics = _physics_settings(settings)
+            outputs[target / "craft.xml"] = build_model(assembly, physics).to_xml().encode()
+            files["craft.xml"] = "MuJoCo model (MJCF)"
+            export_assembly(assembly, target / "craft.glb")
+            files["craft.glb"] = "glTF binary, one node per part (m, Y up)"
+            try:
+                outputs[target / "render.png"] = self.render()
+                files["render.png"] = "offscreen render"
+            except Exception as error:  # RenderError, or GL missing entirely
+                files["render.png"] = f"skipped: {str(error).splitlines()[0]}"
+        else:
+            for name in ("craft.glb", "craft.xml", "render.png"):
+                files[name] = "skipped: no attempt could be placed"
+        files[RESULT_FILE] = "every attempt and the verdicts (CraftResult.load reads it)"
+        saved = self.model_copy(update={"files": files})
+        outputs[target / RESULT_FILE] = saved.model_dump_json(indent=1).encode("utf-8")
+        write_atomic(outputs)
+        return saved
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike[str]) -> CraftResult:
+        """Read a result written by ``save``.
+
+        Raises:
+            ConfigurationError: the folder has no readable ``attempts.json``.
+        """
+        source = Path(folder) / RESULT_FILE
+        data = read_bounded(source, MAX_RESULT_BYTES, "result file")
+        try:
+            return cls.model_validate_json(data)
+        except ValueError as error:
+            first = str(error).splitlines()[0]
+            raise ConfigurationError(
+                f"{source} is not a saved CraftResult ({first}); save one with result.save(dir)"
+            ) from None
+
+
+def _make_folder(target: Path) -> None:
+    if target.is_symlink():
+        raise ConfigurationError(f"cannot save into {target}: it is a symbolic link")
+    if target.exists() and not target.is_dir():
+        raise ConfigurationError(f"cannot save into {target}: it is a file, not a folder")
+    try:
+        target.mkdir(exist_ok=True)
+    except FileNotFoundError:
+        raise ConfigurationError(
+            f"cannot create {target}: its parent folder {target.parent} does not exist; create "
+            f"it first (mkdir -p {target.parent})"
+        ) from None
+    except OSError as error:
+        raise ConfigurationError(f"cannot create {target}: {error.strerror or error}") from None
+
+
+def _physics_settings(settings: Any) -> Any:
+    if not isinstance(settings, dict):
+        return None
+    from prompt2craft.physics.settings import PhysicsSettings
+
+    return PhysicsSettings(**settings)
+
+
+def redact_messages(messages: Any) -> list[dict[str, Any]]:
+    """The messages with every image data URL replaced by its type, size and SHA-256 digest."""
+    result: list[dict[str, Any]] = []
+    for message in messages:
+        message = dict(message)
+        content = message.get("content")
+        if isinstance(content, list):
+            parts = []
+            for part in content:
+                url = part.get("image_url", {}).get("url") if isinstance(part, dict) else None
+                if isinstance(url, str) and url.startswith("data:"):
+                    head, _, body = url.partition(",")
+                    digest = hashlib.sha256(body.encode("ascii", "replace")).hexdigest()[:16]
+                    part = {
+                        "type": "image_url",
+                        "image_url": {"url": f"{head},<{len(body)} base64 chars sha256:{digest}>"},
+                    }
+                parts.append(part)
+            message["content"] = parts
+        result.append(message)
+    return json.loads(json.dumps(result, default=str))

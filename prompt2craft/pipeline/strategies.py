@@ -1,0 +1,158 @@
+"""Re-prompt strategies: after a failed attempt, the next prompt (or None to stop).
+
+The paper's four variants (Section III-E, Table I), each registered:
+
+========================  ====================  ===============================================
+registered name           paper (Table I)       after a failed attempt
+========================  ====================  ===============================================
+``none.v1``               w/o Re-prompt         stop: one attempt
+``resample.v1``           Re-prompt             the initial input again, no feedback; at most
+                                                ``max_reprompts`` (2) re-prompts
+``feedback_presim.v1``    + Collision           history + the failing stage's report, once, for
+                                                a failure before physics (llm, format, position)
+``feedback.v1``           + Collision           as ``feedback_presim``, plus once more for a
+                          + Simulation          failure in physics; never more than 2 re-prompts
+========================  ====================  ===============================================
+
+A strategy sees the chain's history (every prompt sent, the answer and its verdict) and returns
+the next ``Prompt``; write your own by subclassing ``Strategy`` and registering the class.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.registry import Component, strategies
+
+if TYPE_CHECKING:
+    from prompt2craft.pipeline.verdict import Verdict
+    from prompt2craft.prompt import Prompt
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One attempt of a chain, as a strategy sees it.
+
+    Attributes:
+        prompt: The prompt that was sent.
+        answer: The raw answer text.
+        verdict: What the stages decided about it.
+    """
+
+    prompt: Prompt
+    answer: str
+    verdict: Verdict
+
+
+class Strategy(Component):
+    """Base class of re-prompt strategies.
+
+    Subclasses implement ``next_prompt``; their keyword ``__init__`` parameters are their
+    options (``{"type": "resample", "max_reprompts": 3}``).
+    """
+
+    max_reprompts: int = 0
+
+    def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
+        """The prompt of the next attempt after ``history[-1]`` failed, or None to stop."""
+        raise NotImplementedError
+
+    def max_attempts(self) -> int:
+        """The most attempts one chain can make (1 + re-prompts)."""
+        return 1 + self.max_reprompts
+
+    def __repr__(self) -> str:
+        options = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        return f"{type(self).__name__}({options})"
+
+
+def _count(value: object, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigurationError(f"{name} must be a whole number >= 0, got {value!r}")
+    return value
+
+
+class NoReprompt(Strategy):
+    """One attempt, no re-prompt (the paper's "w/o Re-prompt")."""
+
+    def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
+        """Always stop."""
+        return None
+
+
+class Resample(Strategy):
+    """Re-invoke with the same initial input and no feedback (the paper's "Re-prompt").
+
+    Args:
+        max_reprompts: Re-prompts after the first attempt (paper: 2).
+    """
+
+    def __init__(self, *, max_reprompts: int = 2) -> None:
+        self.max_reprompts = _count(max_reprompts, "max_reprompts")
+
+    def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
+        """The initial messages again (attempt + 1), while re-prompts remain."""
+        if len(history) > self.max_reprompts:
+            return None
+        return history[-1].prompt.again()
+
+
+class Feedback(Strategy):
+    """Keep the history and send the failing stage's report (the paper's "w/ feedback").
+
+    The budget is counted per kind of failure, as in the paper: ``presim_reprompts`` for a
+    failure before physics (``llm``, ``format``, ``position``: "+Collision") and
+    ``physics_reprompts`` for a failure in physics ("+Simulation"), never more than
+    ``max_reprompts`` in all. A failure whose kind has used its budget ends the chain, even if
+    the other kind has some left: "if it failed to generate a collision-free proposal after the
+    first re-prompt, it would not be re-prompted in the second one".
+
+    Args:
+        presim_reprompts: Re-prompts for failures before physics (paper: 1).
+        physics_reprompts: Re-prompts for failures in physics (paper: 1 for ``feedback``, 0 for
+            ``feedback_presim``).
+        max_reprompts: Re-prompts in all (paper: 2).
+    """
+
+    def __init__(
+        self, *, presim_reprompts: int = 1, physics_reprompts: int = 1, max_reprompts: int = 2
+    ) -> None:
+        self.presim_reprompts = _count(presim_reprompts, "presim_reprompts")
+        self.physics_reprompts = _count(physics_reprompts, "physics_reprompts")
+        self.max_reprompts = min(
+            _count(max_reprompts, "max_reprompts"), self.presim_reprompts + self.physics_reprompts
+        )
+
+    def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
+        """The history, the failed answer and its report, while the budget allows."""
+        if len(history) > self.max_reprompts:
+            return None
+        kinds = [_kind(turn.verdict) for turn in history]
+        budget = {"presim": self.presim_reprompts, "physics": self.physics_reprompts}
+        if kinds[:-1].count(kinds[-1]) >= budget[kinds[-1]]:
+            return None
+        last = history[-1]
+        report = last.verdict.failed_report
+        if report is None:  # a passing attempt is never re-prompted
+            return None
+        return last.prompt.with_feedback(last.answer, report)
+
+
+def _kind(verdict: Verdict) -> str:
+    return "physics" if verdict.failed_stage == "physics" else "presim"
+
+
+def feedback_presim(*, presim_reprompts: int = 1, max_reprompts: int = 1) -> Feedback:
+    """Feedback once for a failure before physics, none for physics (the paper's "+Collision")."""
+    return Feedback(
+        presim_reprompts=presim_reprompts, physics_reprompts=0, max_reprompts=max_reprompts
+    )
+
+
+strategies.register("none.v1", NoReprompt)
+strategies.register("resample.v1", Resample)
+strategies.register("feedback_presim.v1", feedback_presim)
+strategies.register("feedback.v1", Feedback)

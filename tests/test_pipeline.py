@@ -1,0 +1,442 @@
+"""The Pipeline: judge, the paper's strategies (request counts), best-of-N, cache, results."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import prompt2craft as p2c
+from prompt2craft.errors import ConfigurationError, LLMError, UnknownComponentError
+from prompt2craft.llm.base import LLMRequest, LLMResponse
+
+RESPONSES = Path(__file__).parent.parent / "examples" / "responses"
+
+
+def template(category: str) -> str:
+    return p2c.get_category(category).template_json()
+
+
+def broken_format() -> str:
+    return RESPONSES.joinpath("hammer_broken.md").read_text(encoding="utf-8")
+
+
+def colliding() -> str:
+    """The table template with its second leg where the first is: fails position (collision)."""
+    parts = json.loads(template("table"))
+    legs = [part for part in parts if part["Name"].startswith("Leg")]
+    legs[1]["Connections"] = legs[0]["Connections"]
+    return json.dumps(parts)
+
+
+def stuck() -> str:
+    """A bus whose axles are FIXED in the body: passes format and position, cannot roll."""
+    parts = json.loads(template("bus"))
+    for part in parts:
+        for connection in part.get("Connections", []):
+            connection["type"] = "FIXED"
+    return json.dumps(parts)
+
+
+class Script:
+    """Answers in order and records every request (a thread-safe scripted model)."""
+
+    def __init__(self, *answers: str) -> None:
+        self.answers = list(answers)
+        self.requests: list[LLMRequest] = []
+        self.lock = threading.Lock()
+
+    def complete(self, request: LLMRequest) -> LLMResponse:
+        with self.lock:
+            self.requests.append(request)
+            text = self.answers[min(len(self.requests) - 1, len(self.answers) - 1)]
+        return LLMResponse(text=text, model="script")
+
+
+# --------------------------------------------------------------------------------------- judge
+
+
+def test_judge_runs_every_stage_on_a_template() -> None:
+    verdict = p2c.judge(template("bus"), category="bus")
+    assert verdict.ok and verdict.failed_stage is None
+    assert verdict.stages == ["format", "position", "physics"]
+    assert verdict.function_test == "rolling.v1"
+    assert verdict.function_result is not None and verdict.function_result.ok
+    assert verdict.assembly is not None and len(verdict.assembly) == len(verdict.plan)
+
+
+def test_judge_stops_at_the_first_failing_stage() -> None:
+    broken = p2c.judge(broken_format(), function="hit")
+    assert not broken.ok and broken.failed_stage == "format" and broken.stages == ["format"]
+    assert broken.plan is None and broken.assembly is None and broken.function_result is None
+    assert broken.feedback() and broken.codes
+    collided = p2c.judge(colliding(), function="support")
+    assert collided.failed_stage == "position" and "position.collision" in collided.codes
+    assert collided.plan is not None and collided.function_result is None
+
+
+def test_judge_without_a_function_runs_no_physics() -> None:
+    verdict = p2c.judge(template("hammer"))
+    assert verdict.ok and verdict.stages == ["format", "position"]
+    assert verdict.function_test is None
+
+
+def test_judge_physics_failure_keeps_the_assembly() -> None:
+    verdict = p2c.judge(stuck(), category="bus")
+    assert verdict.failed_stage == "physics", verdict
+    assert verdict.assembly is not None and verdict.function_result is not None
+    assert verdict.codes[0].startswith("physics.")
+
+
+def test_judge_validators_are_the_callers_choice() -> None:
+    class NoHammers(p2c.Validator):
+        """Refuses every plan (to see it run only when named)."""
+
+        stage = "format"
+
+        def check(self, context: p2c.ValidationContext) -> p2c.StageReport:
+            failure = p2c.Failure(code="format.refused", message="no")
+            return p2c.StageReport(stage="format", failures=(failure,))
+
+    pipe = p2c.Pipeline(strategy="none")
+    p2c.validators.register("test.no_hammers.v1", NoHammers)
+    try:
+        assert p2c.judge(template("hammer")).ok  # registered, not named: not run
+        assert pipe.judge(template("hammer"), "hammer").ok  # an existing pipeline is unchanged
+        named = p2c.judge(template("hammer"), validators=["test.no_hammers"])
+        assert named.codes == ["format.refused"]
+    finally:
+        p2c.validators.unregister("test.no_hammers.v1")
+
+
+def test_judge_option_errors_are_configuration_errors() -> None:
+    with pytest.raises(ConfigurationError, match="Accepted options: tolerance_mm"):
+        p2c.judge(template("hammer"), validators=[{"type": "collision", "tolerance": 1}])
+    with pytest.raises(UnknownComponentError, match="Did you mean"):
+        p2c.judge(template("hammer"), function="rollin")
+    with pytest.raises(ConfigurationError, match="physics has no setting 'gravity'"):
+        p2c.judge(template("hammer"), physics={"gravity": 1})
+
+
+def test_verdict_prints_short() -> None:
+    verdict = p2c.judge(broken_format())
+    assert len(repr(verdict)) < 400 and "failed_stage='format'" in repr(verdict)
+    assert "<table>" in verdict._repr_html_()
+    assert str(verdict).startswith("failed at format")
+
+
+# ----------------------------------------------------------------------------------- strategies
+
+
+@pytest.mark.parametrize(
+    ("strategy", "answers", "requests", "ok"),
+    [
+        ("none", ["broken", "x"], 1, False),
+        ("resample", ["broken", "broken", "broken", "x"], 3, False),
+        ("resample", ["broken", "TEMPLATE"], 2, True),
+        ("feedback-presim", ["broken", "broken", "x"], 2, False),
+        ("feedback-presim", ["FALLS", "TEMPLATE"], 1, False),  # physics: no re-prompt
+        ("feedback", ["broken", "FALLS", "TEMPLATE"], 3, True),  # presim, then physics
+        ("feedback", ["broken", "broken", "TEMPLATE"], 2, False),  # presim budget used up
+        ("feedback", ["FALLS", "FALLS", "TEMPLATE"], 2, False),  # physics budget used up
+        ("feedback", ["FALLS", "broken", "TEMPLATE"], 3, True),
+    ],
+)
+def test_each_strategy_makes_exactly_the_papers_requests(
+    strategy: str, answers: list[str], requests: int, ok: bool
+) -> None:
+    texts = {"broken": broken_format(), "TEMPLATE": template("bus"), "FALLS": stuck()}
+    script = Script(*(texts.get(a, a) for a in answers))
+    result = p2c.Pipeline(script, strategy=strategy).run("bus")
+    assert len(script.requests) == requests == result.requests
+    assert result.ok is ok
+    assert [r.attempt for r in script.requests] == list(range(requests))
+
+
+def test_feedback_reprompt_carries_the_answer_and_the_failure() -> None:
+    script = Script(broken_format(), template("table"))
+    result = p2c.Pipeline(script, strategy="feedback").run("table")
+    first, second = script.requests
+    assert len(second.messages) == len(first.messages) + 2
+    assert second.messages[-2] == {"role": "assistant", "content": broken_format()}
+    feedback = second.messages[-1]["content"][0]["text"]
+    failure = result.attempts[0].verdict.failures[0]
+    assert failure.message in feedback and failure.code in feedback
+    assert result.attempts[1].feedback_given
+
+
+def test_resample_sends_the_initial_input_again() -> None:
+    script = Script(broken_format(), template("table"))
+    p2c.Pipeline(script, strategy="resample").run("table")
+    first, second = script.requests
+    assert second.messages == first.messages and second.attempt == 1
+    assert broken_format() not in json.dumps(second.messages)
+
+
+def test_truncation_is_its_own_outcome_and_is_reprompted() -> None:
+    class Truncating:
+        def __init__(self) -> None:
+            self.calls = 0
+
+        def complete(self, request: LLMRequest) -> LLMResponse:
+            self.calls += 1
+            if self.calls == 1:
+                return LLMResponse(text="", finish_reason="length")
+            return LLMResponse(text=template("hammer"))
+
+    result = p2c.Pipeline(Truncating(), strategy="feedback").run("hammer")
+    first = result.attempts[0].verdict
+    assert first.failed_stage == "llm" and first.codes == ["llm.truncated"]
+    assert result.ok and result.requests == 2
+
+
+def test_max_reprompts_is_an_option_and_users_register_strategies() -> None:
+    script = Script(broken_format())
+    p2c.Pipeline(script, strategy={"type": "resample", "max_reprompts": 4}).run("hammer")
+    assert len(script.requests) == 5
+
+    class TwiceThenStop(p2c.Strategy):
+        """Re-prompt with the initial input twice, whatever failed."""
+
+        max_reprompts = 2
+
+        def next_prompt(self, history: Any) -> Any:
+            return history[-1].prompt.again() if len(history) <= 2 else None
+
+    p2c.strategies.register("test.twice.v1", TwiceThenStop)
+    try:
+        script = Script(broken_format())
+        pipe = p2c.Pipeline(script, strategy="test.twice")
+        pipe.run("hammer")
+        assert len(script.requests) == 3
+        assert p2c.to_config(pipe.strategy) == {"type": "test.twice.v1"}
+    finally:
+        p2c.strategies.unregister("test.twice.v1")
+    with pytest.raises(ConfigurationError, match="max_reprompts must be a whole number"):
+        p2c.Pipeline(strategy={"type": "resample", "max_reprompts": -1})
+
+
+# ----------------------------------------------------------------------------------- best of N
+
+
+class Slow:
+    """Answers after ``delay_s``; sample ``good`` answers with the template, others broken."""
+
+    def __init__(self, delay_s: float, good: int | None) -> None:
+        self.delay_s = delay_s
+        self.good = good
+        self.started: list[tuple[int, int]] = []
+
+    async def acomplete(self, request: LLMRequest) -> LLMResponse:
+        self.started.append((request.sample, request.attempt))
+        await asyncio.sleep(self.delay_s)
+        good = request.sample == self.good and request.attempt == 1
+        return LLMResponse(text=template("hammer") if good else broken_format())
+
+    def complete(self, request: LLMRequest) -> LLMResponse:  # pragma: no cover - not used
+        raise AssertionError("the pipeline awaits acomplete")
+
+
+def test_best_of_n_runs_chains_concurrently_and_the_first_success_wins() -> None:
+    backend = Slow(0.2, good=2)
+    start = time.perf_counter()
+    result = p2c.Pipeline(backend, strategy="resample", samples=4).run("hammer")
+    elapsed = time.perf_counter() - start
+    assert result.ok and result.chosen == (2, 1)
+    assert elapsed < 0.2 * 3  # two rounds of 4 concurrent requests, then the rest cancelled
+    assert {s for s, _ in backend.started} == {0, 1, 2, 3}
+    assert all(a.index < 2 for a in result.attempts)  # round 3 was cancelled
+
+
+def test_best_of_n_concurrency_bounds_requests_in_flight() -> None:
+    backend = Slow(0.1, good=None)
+    start = time.perf_counter()
+    result = p2c.Pipeline(backend, strategy="none", samples=4, concurrency=2).run("hammer")
+    assert time.perf_counter() - start >= 0.2 - 0.02  # 4 requests, 2 at a time
+    assert not result.ok and result.requests == 4
+    assert result.chosen is not None and result.final is not None
+
+
+def test_select_best_prefers_the_furthest_stage() -> None:
+    class BySample:
+        def complete(self, request: LLMRequest) -> LLMResponse:
+            texts = [broken_format(), colliding(), template("table")]
+            return LLMResponse(text=texts[request.sample])
+
+    result = p2c.Pipeline(BySample(), strategy="none", samples=3, select="best").run("table")
+    assert result.requests == 3 and result.chosen == (2, 0) and result.ok
+    no_winner = p2c.Pipeline(BySample(), strategy="none", samples=2, select="best").run("table")
+    assert not no_winner.ok and no_winner.chosen == (1, 0)  # position beats format
+
+
+def test_an_llm_error_stops_the_run() -> None:
+    class Failing:
+        def complete(self, request: LLMRequest) -> LLMResponse:
+            raise LLMError("provider down")
+
+    with pytest.raises(LLMError, match="provider down"):
+        p2c.Pipeline(Failing(), samples=2).run("hammer")
+
+
+def test_run_works_inside_a_running_event_loop() -> None:
+    async def notebook_cell() -> p2c.CraftResult:
+        pipe = p2c.Pipeline()
+        awaited = await pipe.arun("bus")
+        assert awaited.ok
+        return pipe.run("bus")  # the sync form inside a running loop, as in Jupyter
+
+    assert asyncio.run(notebook_cell()).ok
+
+
+# ---------------------------------------------------------------------------------------- cache
+
+
+def test_cache_hits_on_a_rerun_and_misses_on_a_new_attempt(tmp_path: Path) -> None:
+    spec = {"type": "offline", "temperature": 0.9}
+    pipe = p2c.Pipeline(spec, strategy="none", cache=tmp_path / "cache")
+    first = pipe.run("hammer", seed=3)
+    again = pipe.run("hammer", seed=3)
+    assert not first.attempts[0].cached and again.attempts[0].cached
+    assert again.attempts[0].answer == first.attempts[0].answer
+    backend = pipe.llm
+    request = LLMRequest(messages=({"role": "user", "content": "x"},), category="hammer")
+    assert backend.key(request) != backend.key(request.model_copy(update={"attempt": 1}))
+    assert backend.key(request) != backend.key(request.model_copy(update={"sample": 1}))
+    assert backend.key(request) != backend.key(request.model_copy(update={"seed": 5}))
+    resampled = p2c.Pipeline(spec, strategy="resample", cache=tmp_path / "cache")
+    assert resampled.llm.lookup(request.model_copy(update={"attempt": 1})) is None
+
+
+def test_cache_of_a_live_backend_without_a_spec_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ConfigurationError, match="cannot cache this backend"):
+        p2c.Pipeline(Script("x"), cache=tmp_path / "c")
+
+
+# --------------------------------------------------------------------------------------- config
+
+
+def test_config_round_trips_through_toml(tmp_path: Path) -> None:
+    pipe = p2c.Pipeline(
+        {"type": "offline", "temperature": 0.5},
+        strategy={"type": "feedback", "max_reprompts": 1},
+        samples=2,
+        validators=[*p2c.DEFAULT_VALIDATORS["format"], {"type": "collision", "tolerance_mm": 0.1}],
+        function_test={"type": "rolling", "min_turns": 1.5},
+        physics={"friction": 0.6},
+    )
+    path = pipe.save_config(tmp_path / "pipe.toml")
+    loaded = p2c.Pipeline.from_config(path)
+    assert loaded.to_config() == pipe.to_config()
+    config = loaded.to_config()
+    assert config["backend"] == {"type": "offline.v1", "temperature": 0.5}
+    assert config["function_test"] == {"type": "rolling.v1", "min_turns": 1.5}
+    assert config["physics"]["friction"] == 0.6
+
+
+def test_shipped_configs_load() -> None:
+    configs = Path(__file__).parent.parent / "configs"
+    default = p2c.Pipeline.from_config(configs / "default.toml")
+    assert default.to_config()["backend"]["type"] == "offline.v1"
+    paper = p2c.Pipeline.from_config(configs / "paper.toml")
+    backend = paper.to_config()["backend"]
+    assert backend["model"] == "openai/o4-mini-2025-04-16"
+    assert backend["reasoning_effort"] == "high"
+    assert paper.to_config()["strategy"] == {"type": "resample.v1", "max_reprompts": 2}
+
+
+def test_config_errors_name_what_is_allowed(tmp_path: Path) -> None:
+    with pytest.raises(ConfigurationError, match=r"unknown pipeline setting.*'sample'"):
+        p2c.Pipeline.from_config({"sample": 2})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("samples = [\n", encoding="utf-8")
+    with pytest.raises(ConfigurationError, match="cannot read the pipeline config"):
+        p2c.Pipeline.from_config(bad)
+    with pytest.raises(ConfigurationError, match="samples must be a whole number"):
+        p2c.Pipeline(samples=0)
+    with pytest.raises(ConfigurationError, match="has no option 'temprature'"):
+        p2c.Pipeline({"type": "offline", "temprature": 1})
+
+
+def test_replace_changes_one_slot() -> None:
+    pipe = p2c.Pipeline()
+    strict = pipe.replace(strategy="none", samples=2)
+    assert strict.samples == 2 and pipe.samples == 1
+    assert strict.to_config()["strategy"] == {"type": "none.v1"}
+    with pytest.raises(ConfigurationError, match="no option 'strategie'"):
+        pipe.replace(strategie="none")
+
+
+def test_a_model_string_is_a_litellm_backend() -> None:
+    pipe = p2c.Pipeline("openai/o4-mini-2025-04-16")
+    assert pipe.to_config()["backend"]["type"] == "litellm.v1"
+    assert pipe.to_config()["backend"]["model"] == "openai/o4-mini-2025-04-16"
+
+
+# --------------------------------------------------------------------------------------- result
+
+
+@pytest.mark.parametrize("category", ["hammer", "truck"])
+def test_result_saves_files_that_load(tmp_path: Path, category: str) -> None:
+    import mujoco
+    import trimesh
+
+    result = p2c.Pipeline().run(category, seed=1)
+    assert result.ok
+    saved = result.save(tmp_path / "out")
+    names = {p.name for p in (tmp_path / "out").iterdir()}
+    assert {"craft.json", "attempts.json", "craft.glb", "craft.xml", "render.png"} <= names
+    assert p2c.parse_plan((tmp_path / "out" / "craft.json").read_text()).ok
+    scene = trimesh.load(tmp_path / "out" / "craft.glb")
+    assert len(scene.geometry) == len(result.plan)
+    mujoco.MjModel.from_xml_path(str(tmp_path / "out" / "craft.xml"))
+    loaded = p2c.CraftResult.load(tmp_path / "out")
+    assert loaded == saved and loaded.ok and loaded.plan == result.plan
+    frame = loaded.to_pandas()
+    assert list(frame["ok"]) == [True] and "failed_stage" in frame.columns
+
+
+def test_result_messages_hold_no_image_bytes(tmp_path: Path) -> None:
+    image = Path(__file__).parent.parent / "examples" / "images" / "hammer.png"
+    result = p2c.Pipeline().run("hammer", image=image)
+    url = result.attempts[0].messages[1]["content"][1]["image_url"]["url"]
+    assert url.startswith("data:image/png;base64,<") and "sha256:" in url
+
+
+def test_result_reprs_are_readable() -> None:
+    result = p2c.Pipeline().run("bus")
+    assert len(repr(result)) < 300
+    assert "bus (rolling): ok after 1 attempt" in str(result)
+    assert "<table>" in result._repr_html_()
+    scene = result.show()
+    assert len(scene.geometry) == len(result.plan)
+
+
+def test_a_failed_result_still_saves_its_attempts(tmp_path: Path) -> None:
+    result = p2c.Pipeline(Script(broken_format()), strategy="none").run("hammer")
+    saved = result.save(tmp_path / "failed")
+    assert not saved.ok and saved.files["craft.glb"].startswith("skipped")
+    assert p2c.CraftResult.load(tmp_path / "failed").attempts[0].verdict.failed_stage == "format"
+    with pytest.raises(ConfigurationError, match="nothing to show"):
+        result.show()
+
+
+def test_save_refuses_a_missing_parent(tmp_path: Path) -> None:
+    result = p2c.Pipeline().run("hammer")
+    with pytest.raises(ConfigurationError, match=r"parent folder .* does not exist"):
+        result.save(tmp_path / "no" / "such")
+
+
+def test_assembly_and_report_reprs_are_short() -> None:
+    verdict = p2c.judge(template("truck"), category="truck")
+    assert len(repr(verdict.assembly)) < 300 and "9 parts" in repr(verdict.assembly)
+    assert "<table>" in verdict.assembly._repr_html_()
+    for report in verdict.reports:
+        assert len(repr(report)) < 300 and repr(report).startswith("StageReport(")
+        assert report._repr_html_().startswith(f"<b>{report.stage}</b>")
+    broken = p2c.judge(broken_format()).reports[0]
+    assert "format.bad_orientation" in broken._repr_html_()
