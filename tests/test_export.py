@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import base64
+import importlib.util
 import json
 import os
+import struct
 import subprocess
 import sys
 from functools import cache
@@ -13,10 +16,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from prompt2craft import files
 from prompt2craft.assembly import Assembly, PosedPart
 from prompt2craft.category import get_category
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.geometry import export
 from prompt2craft.geometry.export import (
     EXPORT_FORMATS,
     FUNCTION_COLOR,
@@ -268,7 +271,7 @@ def test_permission_denied_says_how_to_fix(tmp_path: Path, monkeypatch: pytest.M
     def deny(*args: object) -> int:
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(export.os, "open", deny)
+    monkeypatch.setattr(files.os, "open", deny)
     with pytest.raises(ConfigurationError, match="Permission denied; choose a folder you can"):
         export_assembly(assembly_of("hammer"), tmp_path / "h.glb")
     assert list(tmp_path.iterdir()) == []
@@ -306,7 +309,7 @@ def test_failed_rename_removes_temporary_files(
     def refuse(source: object, destination: object) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(export.os, "replace", refuse)
+    monkeypatch.setattr(files.os, "replace", refuse)
     with pytest.raises(ConfigurationError, match="No space left on device"):
         export_assembly(assembly_of("bus"), tmp_path / "bus.obj")
     assert list(tmp_path.iterdir()) == []
@@ -326,3 +329,163 @@ def test_module_import_is_light() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+# --- the glTF writer (numpy + json + struct, no trimesh) ---------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+GLB_HEADER, CHUNK_HEADER = struct.Struct("<4sII"), struct.Struct("<II")
+COMPONENTS = {"SCALAR": 1, "VEC3": 3}
+COMPONENT_BYTES = {5125: 4, 5126: 4}
+
+
+@cache
+def bench_export():
+    """``benchmarks/export.py``: its ``trimesh_glb_bytes`` writes the GLB the old way."""
+    spec = importlib.util.spec_from_file_location("bench_export", ROOT / "benchmarks/export.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def glb_parts(data: bytes, *, pad: int = 3) -> tuple[dict, bytes]:
+    """Check a GLB's container (header, chunk types, lengths, at most ``pad`` spaces after the
+    JSON); its JSON and BIN."""
+    magic, version, total = GLB_HEADER.unpack_from(data, 0)
+    assert magic == b"glTF" and version == 2 and total == len(data)
+    json_length, json_type = CHUNK_HEADER.unpack_from(data, 12)
+    assert json_type == 0x4E4F534A and json_length % 4 == 0
+    text = data[20 : 20 + json_length]
+    body = text.rstrip(b" ")
+    assert body.endswith(b"}") and len(text) - len(body) <= pad  # spaces only
+    tree = json.loads(text)
+    start = 20 + json_length
+    bin_length, bin_type = CHUNK_HEADER.unpack_from(data, start)
+    assert bin_type == 0x004E4942 and bin_length % 4 == 0
+    assert start + 8 + bin_length == total  # nothing after the BIN chunk
+    blob = data[start + 8 :]
+    assert tree["buffers"][0]["byteLength"] <= bin_length < tree["buffers"][0]["byteLength"] + 4
+    assert blob[tree["buffers"][0]["byteLength"] :] == b"\0" * (-bin_length % 4)
+    return tree, blob
+
+
+def check_gltf_tree(tree: dict, blob: bytes, part_count: int) -> None:
+    """The glTF 2.0 rules the writer relies on, with every accessor checked against its data."""
+    assert tree["asset"]["version"] == "2.0"
+    assert len(tree["buffers"]) == 1 and tree["buffers"][0]["byteLength"] == len(blob)
+    views, accessors = tree["bufferViews"], tree["accessors"]
+    for view in views:
+        assert view["buffer"] == 0 and view["byteOffset"] % 4 == 0
+        assert view["byteOffset"] + view["byteLength"] <= len(blob)
+        assert view["target"] in (34962, 34963)
+    for accessor in accessors:
+        view = views[accessor["bufferView"]]
+        size = COMPONENTS[accessor["type"]] * COMPONENT_BYTES[accessor["componentType"]]
+        assert accessor.get("byteOffset", 0) == 0
+        assert accessor["count"] * size == view["byteLength"]
+    assert len(tree["nodes"]) == part_count == len(tree["meshes"])
+    assert tree["scenes"][tree["scene"]]["nodes"] == list(range(part_count))
+    for node in tree["nodes"]:
+        (primitive,) = tree["meshes"][node["mesh"]]["primitives"]
+        assert primitive["mode"] == 4 and 0 <= primitive["material"] < len(tree["materials"])
+        assert set(primitive["attributes"]) == {"POSITION"}  # no normals, as before
+        index, position = (
+            accessors[primitive["indices"]],
+            accessors[primitive["attributes"]["POSITION"]],
+        )
+        assert (index["componentType"], index["type"]) == (5125, "SCALAR")
+        assert (position["componentType"], position["type"]) == (5126, "VEC3")
+        assert views[index["bufferView"]]["target"] == 34963
+        assert views[position["bufferView"]]["target"] == 34962
+        start = views[position["bufferView"]]["byteOffset"]
+        points = np.frombuffer(blob, "<f4", position["count"] * 3, start).reshape(-1, 3)
+        assert position["min"] == points.min(axis=0).tolist()
+        assert position["max"] == points.max(axis=0).tolist()
+        start = views[index["bufferView"]]["byteOffset"]
+        faces = np.frombuffer(blob, "<u4", index["count"], start)
+        assert index["count"] % 3 == 0 and int(faces.max()) < position["count"]
+        assert [int(faces.min())] == index["min"] and [int(faces.max())] == index["max"]
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_glb_is_valid_gltf(tmp_path: Path, category: str) -> None:
+    assembly = assembly_of(category)
+    tree, blob = glb_parts(export_assembly(assembly, tmp_path / "craft.glb").read_bytes())
+    check_gltf_tree(tree, blob, len(assembly))
+    # the .gltf is the same tree, its buffer embedded as a base64 data URI
+    text = json.loads(export_assembly(assembly, tmp_path / "craft.gltf").read_bytes())
+    prefix = "data:application/octet-stream;base64,"
+    uri = text["buffers"][0].pop("uri")
+    assert uri.startswith(prefix) and base64.b64decode(uri[len(prefix) :]) == blob
+    assert text == tree
+
+
+@pytest.mark.parametrize("units", ["m", "mm"])
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_glb_matches_the_trimesh_exporter(tmp_path: Path, category: str, units: str) -> None:
+    """The same nodes, triangles, vertices, colours and metadata as trimesh wrote them."""
+    assembly = assembly_of(category)
+    ours = export_assembly(assembly, tmp_path / "ours.glb", units=units)  # type: ignore[arg-type]
+    theirs = tmp_path / "theirs.glb"
+    theirs.write_bytes(bench_export().trimesh_glb_bytes(assembly, units=units))
+    new, old = load_exported(ours), load_exported(theirs)
+    assert list(new) == list(old) == assembly.names
+    for name, mesh in new.items():
+        np.testing.assert_array_equal(mesh.faces, old[name].faces)
+        np.testing.assert_array_equal(mesh.vertices, old[name].vertices)
+        np.testing.assert_allclose(mesh.bounds, old[name].bounds, atol=1e-6)
+        material, before = mesh.visual.material, old[name].visual.material
+        assert material.name == before.name
+        np.testing.assert_array_equal(material.baseColorFactor, before.baseColorFactor)
+        assert (material.metallicFactor, material.roughnessFactor) == (0.0, 0.7)
+    (new_tree, new_blob), (old_tree, old_blob) = (
+        glb_parts(ours.read_bytes()),
+        glb_parts(theirs.read_bytes(), pad=4),  # trimesh pads aligned JSON with 4 spaces
+    )
+    assert new_blob == old_blob  # byte for byte the same buffer
+    assert new_tree["scenes"] == old_tree["scenes"] and new_tree["nodes"] == old_tree["nodes"]
+    assert new_tree["materials"] == old_tree["materials"]
+    # the same accessors and meshes, less defaults trimesh spelled out (byteOffset 0, no extras)
+    assert new_tree["accessors"] == [
+        {key: value for key, value in accessor.items() if key != "byteOffset"}
+        for accessor in old_tree["accessors"]
+    ]
+    assert new_tree["meshes"] == [
+        {key: value for key, value in mesh.items() if key != "extras"}
+        for mesh in old_tree["meshes"]
+    ]
+    assert trimesh.load(ours).metadata == trimesh.load(theirs).metadata
+
+
+def test_glb_export_does_not_import_trimesh(tmp_path: Path) -> None:
+    source = tmp_path / "bus.json"
+    source.write_text(assembly_of("bus").to_json(), "utf-8")
+    code = (
+        "import sys\nfrom pathlib import Path\n"
+        "from prompt2craft.assembly import Assembly\n"
+        "from prompt2craft.geometry.export import export_assembly\n"
+        f"assembly = Assembly.model_validate_json(Path({str(source)!r}).read_text())\n"
+        f"for name in ('x.glb', 'x.gltf', 'x.obj'):\n"
+        f"    export_assembly(assembly, Path({str(tmp_path)!r}) / name)\n"
+        "print('trimesh' in sys.modules, 'manifold3d' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]
+    assert (tmp_path / "x.glb").read_bytes()[:4] == b"glTF"
+
+
+class MeshOnlyKernel:
+    """A kernel without ``part_arrays``: the writer falls back to ``part_mesh``."""
+
+    def part_mesh(self, part: PosedPart) -> trimesh.Trimesh:
+        return KERNEL.part_mesh(part)
+
+    def exterior_mesh(self, assembly: Assembly) -> trimesh.Trimesh:
+        return KERNEL.exterior_mesh(assembly)
+
+
+def test_kernel_without_part_arrays(tmp_path: Path) -> None:
+    assembly = assembly_of("bus")
+    fallback = export_assembly(assembly, tmp_path / "a.glb", kernel=MeshOnlyKernel())
+    assert fallback.read_bytes() == export_assembly(assembly, tmp_path / "b.glb").read_bytes()

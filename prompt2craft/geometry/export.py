@@ -4,18 +4,25 @@ Viewer formats (GLB, glTF, OBJ) use glTF's frame: +Y up, +Z front, +X left, metr
 the craft stands upright, faces the viewer and has the right size in Blender and three.js. STL
 keeps the craft frame (X front, Y left, Z up) in millimetres, as slicers expect. JSON is the
 ``Assembly`` itself (mm). See ``docs/exports.md``.
+
+GLB, glTF and OBJ are written here with numpy, json and struct from the kernel's plain arrays
+(``part_arrays``), without importing trimesh (0.5-1 s on 2 cores, mostly SciPy: the largest
+share of a ``prompt2craft generate`` run, which writes ``craft.glb``); only STL and
+``load_exported`` use trimesh.
 """
 
 from __future__ import annotations
 
-import os
+import base64
+import json
 import re
-import uuid
+import struct
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from prompt2craft.errors import ConfigurationError
+from prompt2craft.files import write_atomic
 
 if TYPE_CHECKING:
     import numpy as np
@@ -143,7 +150,6 @@ def export_assembly(
     chosen = _check_units(fmt, units)
     if len(assembly) == 0:
         raise ConfigurationError("the assembly has no parts; there is nothing to export")
-    _check_target(target)
     if fmt == "json":
         files = {target: assembly.to_json().encode("utf-8")}
     elif fmt == "stl":
@@ -152,7 +158,7 @@ def export_assembly(
         files = _obj_files(assembly, kernel, chosen, target)
     else:
         files = {target: _gltf_bytes(assembly, kernel, chosen, binary=fmt == "glb")}
-    _write_atomic(files)
+    write_atomic(files)
     return target
 
 
@@ -231,59 +237,28 @@ def _check_units(fmt: str, units: str | None) -> Units:
     return units  # type: ignore[return-value]
 
 
-def _check_target(target: Path) -> None:
-    folder = target.parent
-    if target.is_dir():
-        raise ConfigurationError(
-            f"{target} is a folder; give a file name inside it, such as {target / 'craft.glb'}"
-        )
-    if not folder.exists():
-        raise ConfigurationError(
-            f"cannot write {target}: the folder {folder} does not exist; create it first "
-            f"(mkdir -p {folder}) or choose another path"
-        )
-    if not folder.is_dir():
-        raise ConfigurationError(f"cannot write {target}: {folder} is a file, not a folder")
-
-
-def _write_atomic(files: dict[Path, bytes]) -> None:
-    """Write every file under a temporary name in its folder, then rename them into place."""
-    written: list[tuple[Path, Path]] = []
-    try:
-        for target, data in files.items():
-            temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}.tmp")
-            descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-            written.append((temporary, target))
-            with os.fdopen(descriptor, "wb") as handle:
-                handle.write(data)
-        for temporary, target in written:
-            os.replace(temporary, target)
-    except BaseException as error:
-        for temporary, _ in written:
-            temporary.unlink(missing_ok=True)
-        if isinstance(error, OSError):
-            target = next(iter(files))
-            raise ConfigurationError(
-                f"cannot write {target}: {error.strerror or error}; choose a folder you can "
-                "write to (check its permissions and free space)"
-            ) from error
-        raise
-
-
-def _part_meshes(
+def _part_arrays(
     assembly: Assembly, kernel: str | GeometryKernel, units: Units, fmt: str
-) -> list[tuple[PosedPart, trimesh.Trimesh]]:
-    """Every part's mesh, holes cut, in the format's file coordinates."""
+) -> list[tuple[PosedPart, np.ndarray, np.ndarray]]:
+    """Every part's ``(vertices (n, 3) float64, faces (m, 3))``, holes cut, in file coordinates.
+
+    Plain arrays from the kernel's ``part_arrays`` when it has one (no trimesh import), else from
+    its ``part_mesh``; the vertices are transformed as ``trimesh.Trimesh.apply_transform`` did.
+    """
+    import numpy as np
+
     from prompt2craft.geometry.kernel import get_kernel
+    from prompt2craft.position.shapes import part_arrays
 
     solver = get_kernel(kernel)
     transform = file_transform(fmt, units)
-    meshes = []
+    linear, offset = transform[:3, :3].T, transform[:3, 3]
+    parts = []
     for part in assembly:
-        mesh = solver.part_mesh(part).copy()
-        mesh.apply_transform(transform)
-        meshes.append((part, mesh))
-    return meshes
+        vertices, faces = part_arrays(solver, part)
+        vertices = np.dot(np.asarray(vertices, dtype=np.float64).reshape(-1, 3), linear) + offset
+        parts.append((part, vertices, np.asarray(faces).reshape(-1, 3)))
+    return parts
 
 
 def _stl_bytes(assembly: Assembly, kernel: str | GeometryKernel, units: Units) -> bytes:
@@ -341,48 +316,142 @@ def _part_extras(part: PosedPart) -> dict[str, Any]:
     }
 
 
+# glTF 2.0 constants (https://registry.khronos.org/glTF/specs/2.0/glTF-2.0.html).
+_FLOAT, _UNSIGNED_INT = 5126, 5125  # accessor componentType
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963  # bufferView target
+_TRIANGLES = 4  # primitive mode
+_GLB_MAGIC, _GLB_VERSION = b"glTF", 2
+_CHUNK_JSON, _CHUNK_BIN = 0x4E4F534A, 0x004E4942
+_DATA_URI = "data:application/octet-stream;base64,"
+
+
 def _gltf_bytes(
     assembly: Assembly, kernel: str | GeometryKernel, units: Units, *, binary: bool
 ) -> bytes:
-    import trimesh
-    from trimesh.exchange.gltf import export_glb, export_gltf
-    from trimesh.visual.material import PBRMaterial
+    """The GLB file, or the ``.gltf`` JSON with its buffer embedded as a base64 data URI."""
+    tree, blob = _gltf_tree(assembly, kernel, units, "glb" if binary else "gltf")
+    if binary:
+        return _glb(tree, blob)
+    if blob:
+        tree["buffers"][0]["uri"] = _DATA_URI + base64.b64encode(blob).decode("ascii")
+    return _json_bytes(tree)
 
-    fmt = "glb" if binary else "gltf"
+
+def _gltf_tree(
+    assembly: Assembly, kernel: str | GeometryKernel, units: Units, fmt: str
+) -> tuple[dict[str, Any], bytes]:
+    """The glTF JSON tree and its binary buffer: one node and mesh per part, in assembly order.
+
+    Per part one triangle primitive: an UNSIGNED_INT index accessor and a float32 POSITION
+    accessor (with min/max), each with its own 4-byte-aligned bufferView in the single buffer;
+    parts with the same triangles (all wheels of a craft) share one index accessor. No
+    normals: viewers compute flat normals, which suit the crafts' flat faces. One PBR material per
+    material name (part type or ``exec_function``), in order of first appearance.
+    """
+    import numpy as np
+
     colors = part_colors(assembly)
     names = _material_names(assembly)
-    materials: dict[str, PBRMaterial] = {}
-    scene = trimesh.Scene()
-    scene.metadata.update(_scene_extras(assembly, units, "y_up"))
-    for part, mesh in _part_meshes(assembly, kernel, units, fmt):
+    extras = _scene_extras(assembly, units, "y_up")
+    materials: dict[str, int] = {}
+    tree: dict[str, Any] = {
+        "asset": {"version": "2.0", "generator": extras["generator"]},
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(assembly))), "extras": extras}],
+        "nodes": [],
+        "meshes": [],
+        "materials": [],
+        "accessors": [],
+        "bufferViews": [],
+    }
+    chunks: list[bytes] = []
+    length = 0
+    shared: dict[bytes, int] = {}  # accessor by its data: parts of one topology share indices
+
+    def accessor(data: np.ndarray, kind: str, component: int, target: int) -> int:
+        nonlocal length
+        raw = data.tobytes()
+        key = b"%d," % target + raw
+        if key in shared:
+            return shared[key]
+        tree["bufferViews"].append(
+            {"buffer": 0, "byteOffset": length, "byteLength": len(raw), "target": target}
+        )
+        padding = -len(raw) % 4
+        chunks.append(raw + b"\0" * padding)
+        length += len(raw) + padding
+        entry: dict[str, Any] = {
+            "bufferView": len(tree["bufferViews"]) - 1,
+            "componentType": component,
+            "count": len(data),
+            "type": kind,
+        }
+        if kind == "SCALAR":
+            entry.update(min=[int(data.min())], max=[int(data.max())])
+        else:
+            entry.update(min=data.min(axis=0).tolist(), max=data.max(axis=0).tolist())
+        tree["accessors"].append(entry)
+        shared[key] = len(tree["accessors"]) - 1
+        return shared[key]
+
+    for part, vertices, faces in _part_arrays(assembly, kernel, units, fmt):
+        node: dict[str, Any] = {"name": part.name, "extras": _part_extras(part)}
+        tree["nodes"].append(node)
+        if len(faces) == 0:  # nothing left of the part (an empty accessor is invalid glTF)
+            continue
         name = names[part.name]
         if name not in materials:
-            linear = [_srgb_to_linear(channel) for channel in colors[part.name]]
-            materials[name] = PBRMaterial(
-                name=name,
-                baseColorFactor=[*linear, 1.0],
-                metallicFactor=0.0,
-                roughnessFactor=0.7,
-            )
-        mesh.visual = trimesh.visual.TextureVisuals(material=materials[name])
-        scene.add_geometry(
-            mesh, node_name=part.name, geom_name=part.name, metadata=_part_extras(part)
-        )
-    generator = f"{scene.metadata['generator']} (trimesh)"
+            materials[name] = len(tree["materials"])
+            tree["materials"].append(_pbr_material(name, colors[part.name]))
+        indices = np.ascontiguousarray(faces, dtype="<u4").reshape(-1)
+        positions = np.ascontiguousarray(vertices, dtype="<f4")
+        index_accessor = accessor(indices, "SCALAR", _UNSIGNED_INT, _ELEMENT_ARRAY_BUFFER)
+        position_accessor = accessor(positions, "VEC3", _FLOAT, _ARRAY_BUFFER)
+        primitive = {
+            "attributes": {"POSITION": position_accessor},
+            "indices": index_accessor,
+            "material": materials[name],
+            "mode": _TRIANGLES,
+        }
+        node["mesh"] = len(tree["meshes"])
+        tree["meshes"].append({"name": part.name, "primitives": [primitive]})
+    if length:
+        tree["buffers"] = [{"byteLength": length}]
+    for key in ("meshes", "materials", "accessors", "bufferViews"):
+        if not tree[key]:  # glTF arrays must not be empty when present
+            del tree[key]
+    return tree, b"".join(chunks)
 
-    def name_generator(tree: dict[str, Any]) -> None:
-        tree["asset"]["generator"] = generator
 
-    if binary:
-        return bytes(export_glb(scene, include_normals=False, tree_postprocessor=name_generator))
-    files = export_gltf(
-        scene,
-        include_normals=False,
-        merge_buffers=True,
-        embed_buffers=True,
-        tree_postprocessor=name_generator,
-    )
-    return bytes(files["model.gltf"])
+def _pbr_material(name: str, rgb: RGB) -> dict[str, Any]:
+    """A glTF PBR material of an sRGB colour: ``baseColorFactor`` is linear (as glTF requires),
+    rounded to 1/255 as the trimesh-written files had it; metallic 0, roughness 0.7."""
+    linear = [round(_srgb_to_linear(channel) * 255) / 255 for channel in rgb]
+    return {
+        "name": name,
+        "pbrMetallicRoughness": {
+            "baseColorFactor": [*linear, 1.0],
+            "metallicFactor": 0.0,
+            "roughnessFactor": 0.7,
+        },
+        "doubleSided": False,
+    }
+
+
+def _json_bytes(tree: dict[str, Any]) -> bytes:
+    return json.dumps(tree, separators=(",", ":"), allow_nan=False).encode("utf-8")
+
+
+def _glb(tree: dict[str, Any], blob: bytes) -> bytes:
+    """A GLB: 12-byte header, the JSON chunk (padded with spaces), the BIN chunk (zeros)."""
+    text = _json_bytes(tree)
+    text += b" " * (-len(text) % 4)
+    chunks = [struct.pack("<II", len(text), _CHUNK_JSON), text]
+    if blob:
+        blob += b"\0" * (-len(blob) % 4)
+        chunks += [struct.pack("<II", len(blob), _CHUNK_BIN), blob]
+    total = 12 + sum(len(chunk) for chunk in chunks)
+    return b"".join([struct.pack("<4sII", _GLB_MAGIC, _GLB_VERSION, total), *chunks])
 
 
 def _obj_files(
@@ -400,11 +469,11 @@ def _obj_files(
         f"# units: {units}; axes: {extras['frame']}",
     ]
     offset = 1
-    for part, mesh in _part_meshes(assembly, kernel, units, "obj"):
+    for part, vertices, faces in _part_arrays(assembly, kernel, units, "obj"):
         lines += [f"o {part.name}", f"usemtl {names[part.name]}"]
-        lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in mesh.vertices.tolist()]
-        lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in mesh.faces.tolist()]
-        offset += len(mesh.vertices)
+        lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in vertices.tolist()]
+        lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in faces.tolist()]
+        offset += len(vertices)
     materials = [f"# {extras['generator']}: one material per part colour (sRGB)"]
     for material, rgb in {names[name]: colors[name] for name in names}.items():
         red, green, blue = (channel / 255 for channel in rgb)
