@@ -45,6 +45,18 @@ def _version() -> str:
         return "unknown (not installed; run: pip install .)"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, read from the package metadata only when asked for (importlib.metadata
+    costs ~25 ms, on every command otherwise)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        print(f"{parser.prog} {_version()}")
+        parser.exit()
+
+
 def _print_json(data: Any) -> None:
     print(json.dumps(data, indent=2, ensure_ascii=False, default=str))
 
@@ -454,7 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
             f"'{PROG} COMMAND --help' for a command's options."
         ),
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an internal error"
     )

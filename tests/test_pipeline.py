@@ -440,3 +440,12 @@ def test_assembly_and_report_reprs_are_short() -> None:
         assert report._repr_html_().startswith(f"<b>{report.stage}</b>")
     broken = p2c.judge(broken_format()).reports[0]
     assert "format.bad_orientation" in broken._repr_html_()
+
+
+def test_saving_a_failed_result_over_a_good_one_leaves_no_stale_craft(tmp_path: Path) -> None:
+    p2c.Pipeline().run("hammer").save(tmp_path / "out")
+    assert (tmp_path / "out" / "craft.glb").is_file()
+    failed = p2c.Pipeline(Script(broken_format()), strategy="none").run("hammer")
+    failed.save(tmp_path / "out")
+    assert not (tmp_path / "out" / "craft.glb").exists()
+    assert not (tmp_path / "out" / "craft.json").exists() and failed.plan is None

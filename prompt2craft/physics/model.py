@@ -213,9 +213,11 @@ def _camera_quat(direction: Sequence[float], up: Sequence[float]) -> list[float]
 
 
 def _hull_volume(vertices: np.ndarray) -> float:
-    from scipy.spatial import ConvexHull
+    """Volume of the convex hull of ``vertices`` (manifold3d's hull: SciPy's costs ~0.4 s to
+    import on the first holed part)."""
+    from manifold3d import Manifold
 
-    return float(ConvexHull(vertices).volume)
+    return float(Manifold.hull_points(np.asarray(vertices, dtype=float)).volume())
 
 
 def _convex_pieces(part: PosedPart, segments: int) -> list[np.ndarray]:

@@ -279,7 +279,9 @@ class CraftResult(BaseModel):
 
     # ------------------------------------------------------------------ files
 
-    def save(self, folder: str | os.PathLike[str]) -> CraftResult:
+    def save(
+        self, folder: str | os.PathLike[str], *, render_px: tuple[int, int] = (320, 240)
+    ) -> CraftResult:
         """Write the result to ``folder`` (created if missing; its parent must exist).
 
         Files: ``attempts.json`` (this whole result: every attempt with its messages, answer and
@@ -288,6 +290,10 @@ class CraftResult(BaseModel):
         ``craft.xml`` (the MuJoCo model, MJCF) and ``render.png`` (skipped, with the reason in
         ``files``, when no OpenGL is available). Every file is written atomically; existing
         files are replaced.
+
+        Args:
+            folder: Where to write.
+            render_px: Width and height of ``render.png`` (pixels).
 
         Returns:
             The result with ``files`` saying what was written or skipped.
@@ -303,24 +309,30 @@ class CraftResult(BaseModel):
         if plan is not None:
             outputs[target / "craft.json"] = plan.to_json().encode("utf-8")
             files["craft.json"] = "the chosen plan (paper JSON)"
+        else:
+            files["craft.json"] = "skipped: no attempt gave a plan that parsed"
         if assembly is not None:
             from prompt2craft.geometry.export import export_assembly
             from prompt2craft.physics.model import build_model
 
-            settings = self.config.get("physics")
-            physics = _physics_settings(settings)
+            physics = _physics_settings(self.config.get("physics"))
             outputs[target / "craft.xml"] = build_model(assembly, physics).to_xml().encode()
             files["craft.xml"] = "MuJoCo model (MJCF)"
             export_assembly(assembly, target / "craft.glb")
             files["craft.glb"] = "glTF binary, one node per part (m, Y up)"
-            try:
-                outputs[target / "render.png"] = self.render()
+            try:  # on the calling thread: some GL backends (GLFW on macOS) need the main one
+                width, height = render_px
+                outputs[target / "render.png"] = self.render(width=width, height=height)
                 files["render.png"] = "offscreen render"
             except Exception as error:  # RenderError, or GL missing entirely
                 files["render.png"] = f"skipped: {str(error).splitlines()[0]}"
         else:
             for name in ("craft.glb", "craft.xml", "render.png"):
                 files[name] = "skipped: no attempt could be placed"
+        for name, what in files.items():  # never leave an earlier run's file beside this one
+            stale = target / name
+            if what.startswith("skipped") and stale.is_file() and not stale.is_symlink():
+                stale.unlink()
         files[RESULT_FILE] = "every attempt and the verdicts (CraftResult.load reads it)"
         saved = self.model_copy(update={"files": files})
         outputs[target / RESULT_FILE] = saved.model_dump_json(indent=1).encode("utf-8")
