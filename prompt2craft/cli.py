@@ -315,8 +315,11 @@ def _generate_json(result: CraftResult, out: str) -> dict[str, Any]:
 
 def cmd_generate(args: argparse.Namespace) -> int:
     """``prompt2craft generate``: image → LLM → validated craft, re-prompted by a strategy."""
+    from prompt2craft.pipeline.result import check_folder
+
     category = _get_category(args.category)  # unknown names fail first, with "did you mean"
     function = _function_name(args.function)
+    check_folder(Path(args.out))  # before any LLM call
     pipe = _pipeline(args)
     image = Path(args.image) if args.image else None
     if not args.quiet:

@@ -282,8 +282,9 @@ class Registry(Generic[T]):
         entry = self.entry(spec)
         options = copy.deepcopy(options)
         _check_options(self.kind, entry, options)
+        factory: Any = entry.obj
         try:
-            component = entry.obj(**options)
+            component = factory(**options)
         except (Prompt2CraftError, UnknownComponentError):
             raise
         except (TypeError, ValueError) as error:

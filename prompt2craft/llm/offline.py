@@ -373,6 +373,7 @@ def _change_orientation(parts: list[dict[str, Any]], rng: Any) -> str | None:
     candidates: list[tuple[int, list[Any]]] = []
     for index, part in enumerate(parts):
         orientation = part["Orientation"]
+        others: list[Any]
         if isinstance(orientation, str):
             others = [
                 axis for axis in ("FRONT_BACK", "LEFT_RIGHT", "TOP_BOTTOM") if axis != orientation
@@ -380,7 +381,7 @@ def _change_orientation(parts: list[dict[str, Any]], rng: Any) -> str | None:
         else:
             a, b, c = orientation
             permutations = {(a, b, c), (a, c, b), (b, a, c), (b, c, a), (c, a, b), (c, b, a)}
-            others = sorted(list(p) for p in permutations if list(p) != list(orientation))
+            others = sorted([list(p) for p in permutations if list(p) != list(orientation)])
         if others:
             candidates.append((index, others))
     if not candidates:

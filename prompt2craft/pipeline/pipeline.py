@@ -346,9 +346,9 @@ class Pipeline:
                 async with gate:
                     response = await self._complete(request)
                 judge_start = time.perf_counter()
-                verdict = judge.llm_failure(response) or await asyncio.to_thread(
-                    judge, response.text, seed=seed
-                )
+                verdict = judge.llm_failure(response)
+                if verdict is None:
+                    verdict = await asyncio.to_thread(judge, response.text, seed=seed)
                 attempt = _attempt(sample, current, response, verdict, judge_start)
                 attempts.append(attempt)
                 if on_attempt is not None:
@@ -456,7 +456,7 @@ def _prompts(value: Any) -> PromptTemplates:
     if isinstance(value, PromptTemplates):
         return value
     if isinstance(value, str | os.PathLike):
-        return PromptTemplates.from_dir(value)
+        return PromptTemplates.from_dir(Path(value))
     raise ConfigurationError(
         f"prompts must be a PromptTemplates, a folder of prompt templates or 'default'; got "
         f"{type(value).__name__}"

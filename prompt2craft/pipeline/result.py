@@ -233,7 +233,7 @@ class CraftResult(BaseModel):
         scene = trimesh.Scene()
         for part in assembly:
             mesh = kernel.part_mesh(part).copy()
-            mesh.visual.face_colors = [*colors[part.name], 255]
+            mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=[*colors[part.name], 255])
             scene.add_geometry(mesh, geom_name=part.name)
         return scene
 
@@ -357,11 +357,26 @@ class CraftResult(BaseModel):
             ) from None
 
 
-def _make_folder(target: Path) -> None:
+def check_folder(target: Path) -> None:
+    """Refuse a folder ``save`` could not write: a link, a file, or a missing parent.
+
+    Raises:
+        ConfigurationError: what is wrong and how to fix it (checked before any work, so a run
+            never spends LLM calls on a result it cannot save).
+    """
     if target.is_symlink():
         raise ConfigurationError(f"cannot save into {target}: it is a symbolic link")
     if target.exists() and not target.is_dir():
         raise ConfigurationError(f"cannot save into {target}: it is a file, not a folder")
+    if not target.exists() and not target.parent.is_dir():
+        raise ConfigurationError(
+            f"cannot create {target}: its parent folder {target.parent} does not exist; create "
+            f"it first (mkdir -p {target.parent})"
+        )
+
+
+def _make_folder(target: Path) -> None:
+    check_folder(target)
     try:
         target.mkdir(exist_ok=True)
     except FileNotFoundError:
