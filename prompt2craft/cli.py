@@ -300,11 +300,11 @@ def _generate_json(result: CraftResult, out: str) -> dict[str, Any]:
                 "ok": a.ok,
                 "failed_stage": a.verdict.failed_stage,
                 "codes": a.verdict.codes,
-                "cached": a.cached,
-                "latency_s": round(a.latency_s, 4),
+                "cached": a.response.cached,
+                "latency_s": round(a.response.latency_s, 4),
                 "judge_s": round(a.judge_s, 4),
-                "usage": a.usage,
-                "cost_usd": a.cost_usd,
+                "usage": a.response.usage,
+                "cost_usd": a.response.cost_usd,
             }
             for a in result.attempts
         ],

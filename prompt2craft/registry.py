@@ -435,12 +435,16 @@ def to_config(component: Any) -> dict[str, Any]:
     method = getattr(type(component), "to_config", None)
     if callable(method):
         return method(component)  # type: ignore[no-any-return]
+    return _recorded_spec(component)
+
+
+def _recorded_spec(component: Any) -> dict[str, Any]:
     spec = getattr(component, SPEC_ATTRIBUTE, None)
     if isinstance(spec, dict):
         return copy.deepcopy(spec)
     raise ConfigurationError(
-        f"{type(component).__name__} object was not built from a registry, so it has no spec "
-        f"to write to a config: register its factory and give its name (e.g. "
+        f"this {type(component).__name__} was not built from a registry, so it has no spec to "
+        f"write to a config: register its factory and build it from its name (e.g. "
         f"registry.build({{'type': 'my_lab.thing.v1', ...}}))"
     )
 
@@ -450,13 +454,7 @@ class Component:
 
     def to_config(self) -> dict[str, Any]:
         """The spec ``{"type": name, **options}`` this component was built from."""
-        spec = getattr(self, SPEC_ATTRIBUTE, None)
-        if isinstance(spec, dict):
-            return copy.deepcopy(spec)
-        raise ConfigurationError(
-            f"this {type(self).__name__} was made by hand, not by a registry's build(), so it "
-            f"has no spec: build it from its registered name instead"
-        )
+        return _recorded_spec(self)
 
 
 def accepted_options(factory: Any) -> tuple[list[str], list[str], bool]:

@@ -301,7 +301,7 @@ def test_cache_hits_on_a_rerun_and_misses_on_a_new_attempt(tmp_path: Path) -> No
     pipe = p2c.Pipeline(spec, strategy="none", cache=tmp_path / "cache")
     first = pipe.run("hammer", seed=3)
     again = pipe.run("hammer", seed=3)
-    assert not first.attempts[0].cached and again.attempts[0].cached
+    assert not first.attempts[0].response.cached and again.attempts[0].response.cached
     assert again.attempts[0].answer == first.attempts[0].answer
     backend = pipe.llm
     request = LLMRequest(messages=({"role": "user", "content": "x"},), category="hammer")

@@ -184,11 +184,11 @@ def test_the_cache_hits_on_a_rerun_over_http(loopback_llm: LoopbackLLM, tmp_path
     loopback_llm.default = Reply(text=broken())
     pipe = p2c.Pipeline(backend(loopback_llm), strategy="resample", cache=tmp_path / "c")
     first = pipe.run("bus")
-    assert loopback_llm.count == 3 and not any(a.cached for a in first.attempts)
+    assert loopback_llm.count == 3 and not any(a.response.cached for a in first.attempts)
     again = pipe.run("bus")
-    assert loopback_llm.count == 3 and all(a.cached for a in again.attempts)
+    assert loopback_llm.count == 3 and all(a.response.cached for a in again.attempts)
     other_seed = pipe.run("bus", seed=1)
-    assert loopback_llm.count == 6 and not any(a.cached for a in other_seed.attempts)
+    assert loopback_llm.count == 6 and not any(a.response.cached for a in other_seed.attempts)
 
 
 def test_best_of_n_over_http_is_concurrent(loopback_llm: LoopbackLLM) -> None:

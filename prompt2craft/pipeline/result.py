@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.files import read_bounded, write_atomic
+from prompt2craft.llm.base import LLMResponse
 from prompt2craft.pipeline.verdict import Verdict
 
 if TYPE_CHECKING:
@@ -38,14 +39,8 @@ class Attempt(BaseModel):
         index: 0 for the chain's first attempt, +1 per re-prompt.
         feedback_given: True when the prompt carried the previous failure as feedback.
         messages: The chat messages sent (images shown as a digest, never secrets).
-        answer: The raw answer text.
-        finish_reason: Why the model stopped (``length``: truncated).
-        model: The model that answered.
-        usage: Token counts where known.
-        latency_s: Wall time of the LLM call (s; 0 for a cached answer).
-        cost_usd: Cost where known.
-        cached: True when the answer came from the cache.
-        retries: Retries of the call (429 / 5xx / timeouts).
+        response: The backend's answer: raw ``text``, ``finish_reason``, ``model``, ``usage``,
+            ``latency_s`` (0 when cached), ``cost_usd``, ``cached``, ``retries``.
         judge_s: Wall time of the stages (s).
         verdict: What the stages decided.
     """
@@ -56,14 +51,7 @@ class Attempt(BaseModel):
     index: int
     feedback_given: bool = False
     messages: list[dict[str, Any]] = Field(default_factory=list)
-    answer: str = ""
-    finish_reason: str = "stop"
-    model: str = ""
-    usage: dict[str, int] = Field(default_factory=dict)
-    latency_s: float = 0.0
-    cost_usd: float | None = None
-    cached: bool = False
-    retries: int = 0
+    response: LLMResponse
     judge_s: float = 0.0
     verdict: Verdict
 
@@ -72,13 +60,18 @@ class Attempt(BaseModel):
         """True when the answer passed every stage."""
         return self.verdict.ok
 
+    @property
+    def answer(self) -> str:
+        """The raw answer text (``response.text``)."""
+        return self.response.text
+
     def line(self) -> str:
         """One line for a log: sample, attempt, verdict, timings."""
-        cached = ", cached" if self.cached else ""
+        cached = ", cached" if self.response.cached else ""
         return (
             f"sample {self.sample} attempt {self.index + 1}"
             f"{' (feedback)' if self.feedback_given else ''}: {self.verdict.summary()} "
-            f"[llm {self.latency_s:.2f} s{cached}, stages {self.judge_s:.2f} s]"
+            f"[llm {self.response.latency_s:.2f} s{cached}, stages {self.judge_s:.2f} s]"
         )
 
 
@@ -147,14 +140,14 @@ class CraftResult(BaseModel):
     @property
     def cost_usd(self) -> float | None:
         """Total known cost (None when no attempt's cost is known)."""
-        costs = [a.cost_usd for a in self.attempts if a.cost_usd is not None]
+        costs = [a.response.cost_usd for a in self.attempts if a.response.cost_usd is not None]
         return sum(costs) if costs else None
 
     def usage(self) -> dict[str, int]:
         """Token counts summed over the attempts."""
         total: dict[str, int] = {}
         for attempt in self.attempts:
-            for key, value in attempt.usage.items():
+            for key, value in attempt.response.usage.items():
                 total[key] = total.get(key, 0) + int(value)
         return total
 
@@ -194,7 +187,7 @@ class CraftResult(BaseModel):
 
         rows = []
         for attempt in self.attempts:
-            verdict = attempt.verdict
+            verdict, response = attempt.verdict, attempt.response
             rows.append(
                 {
                     "sample": attempt.sample,
@@ -204,12 +197,12 @@ class CraftResult(BaseModel):
                     "codes": ", ".join(verdict.codes),
                     "parts": len(verdict.plan) if verdict.plan is not None else None,
                     "feedback_given": attempt.feedback_given,
-                    "cached": attempt.cached,
-                    "finish_reason": attempt.finish_reason,
-                    "latency_s": attempt.latency_s,
+                    "cached": response.cached,
+                    "finish_reason": response.finish_reason,
+                    "latency_s": response.latency_s,
                     "judge_s": attempt.judge_s,
-                    "cost_usd": attempt.cost_usd,
-                    **{f"tokens_{k}": v for k, v in attempt.usage.items()},
+                    "cost_usd": response.cost_usd,
+                    **{f"tokens_{k}": v for k, v in response.usage.items()},
                 }
             )
         return pandas.DataFrame(rows)
@@ -256,7 +249,8 @@ class CraftResult(BaseModel):
             f"<tr><td>{a.sample}</td><td>{a.index + 1}</td><td>{'ok' if a.ok else 'failed'}</td>"
             f"<td>{html.escape(a.verdict.failed_stage or '')}</td>"
             f"<td>{html.escape(', '.join(a.verdict.codes))}</td>"
-            f"<td>{a.latency_s:.2f}</td><td>{'yes' if a.cached else ''}</td></tr>"
+            f"<td>{a.response.latency_s:.2f}</td><td>{'yes' if a.response.cached else ''}</td>"
+            "</tr>"
             for a in self.attempts
         )
         verdict = "ok" if self.ok else "no craft passed every stage"
