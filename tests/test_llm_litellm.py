@@ -598,3 +598,11 @@ def test_a_non_litellm_failure_is_an_llm_error(
     with pytest.raises(LLMError, match="something odd") as caught:
         backend(loopback_llm).complete(request())
     assert CANARY not in str(caught.value)
+
+
+def test_the_sent_seed_differs_per_attempt_and_sample(loopback_llm: LoopbackLLM) -> None:
+    made = backend(loopback_llm, send_seed=True)
+    for attempt, sample in ((0, 0), (1, 0), (0, 1)):
+        made.complete(request(seed=7).model_copy(update={"attempt": attempt, "sample": sample}))
+    seeds = [received.body["seed"] for received in loopback_llm.requests]  # type: ignore[index]
+    assert seeds[0] == 7 and len(set(seeds)) == 3

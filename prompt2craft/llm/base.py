@@ -33,6 +33,15 @@ class LLMRequest(BaseModel):
     sample: int = 0
     seed: int | None = None
 
+    @property
+    def sampling_seed(self) -> int | None:
+        """The seed to send to a provider: ``seed`` for the first attempt of sample 0, and a
+        different one for every other (sample, attempt), so a re-prompt without feedback or
+        another best-of-N chain is not the same draw on providers that honour a seed."""
+        if self.seed is None:
+            return None
+        return (self.seed + 7919 * self.sample + 104729 * self.attempt) % 2**31
+
 
 class LLMResponse(BaseModel):
     """What a backend returns: the raw text (untrusted) and why generation stopped.

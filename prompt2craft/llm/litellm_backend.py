@@ -248,7 +248,8 @@ class LiteLLMBackend:
             provider's default).
         temperature: Sampling temperature from 0 to 2 (None: the provider's default).
         reasoning_effort: One of ``REASONING_EFFORTS`` for reasoning models (None: default).
-        send_seed: Send the request's ``seed`` as ``seed`` (where the provider supports it).
+        send_seed: Send the request's ``sampling_seed`` as ``seed`` (where the provider supports
+            it): the run's seed, varied per sample and attempt.
         params: Further litellm arguments, passed unchanged (``top_p``, ``response_format``,
             ``drop_params``, ...).
 
@@ -455,8 +456,8 @@ class LiteLLMBackend:
             value = getattr(self, option)
             if value is not None:
                 kwargs[option] = value
-        if self.send_seed and request.seed is not None:
-            kwargs["seed"] = request.seed
+        if self.send_seed and request.sampling_seed is not None:
+            kwargs["seed"] = request.sampling_seed
         kwargs.update(copy.deepcopy(self.params))
         return kwargs
 
