@@ -251,6 +251,12 @@ def _backend_spec(args: argparse.Namespace) -> Any:
         if args.reasoning_effort:
             spec["reasoning_effort"] = args.reasoning_effort
     elif args.backend:
+        if ":" in args.backend or "/" in args.backend:
+            raise ConfigurationError(
+                f"--backend takes a registered backend name, not {args.backend!r}: for recorded "
+                f"answers use --backend replay --responses FILE_OR_DIR; for a provider model use "
+                f"--llm MODEL (e.g. --llm openai/o4-mini-2025-04-16)"
+            )
         spec = {"type": args.backend}
         if args.responses:
             spec["path"] = args.responses

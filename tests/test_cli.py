@@ -652,3 +652,11 @@ def test_render_writes_a_png(
     if code == 2 and "OpenGL" in err:  # pragma: no cover - only without any OpenGL
         pytest.skip(err)
     assert code == 0 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_generate_backend_with_a_colon_says_how_to_replay(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code, _, err = run(capsys, "generate", "--category", "truck", "--backend", "replay:x.json",
+                       "--out", tmp_path / "o")  # fmt: skip
+    assert_usage_error(code, err, "--backend replay --responses FILE_OR_DIR")

@@ -449,3 +449,24 @@ def test_saving_a_failed_result_over_a_good_one_leaves_no_stale_craft(tmp_path: 
     failed.save(tmp_path / "out")
     assert not (tmp_path / "out" / "craft.glb").exists()
     assert not (tmp_path / "out" / "craft.json").exists() and failed.plan is None
+
+
+def test_a_custom_function_test_is_run_and_described_in_the_prompt() -> None:
+    @p2c.function_tests.register("test.stands_still.v1")
+    def stands_still(sim: Any, rng: Any, *, seconds: float = 0.2) -> bool:
+        """The craft is left alone and nothing may move more than 1 mm."""
+        start = sim.positions(sim.craft.assembly.names)
+        sim.run(seconds)
+        moved = abs(sim.positions(sim.craft.assembly.names) - start).max()
+        return bool(moved < 0.001)
+
+    try:
+        script = Script(template("table"))
+        pipe = p2c.Pipeline(script, function_test={"type": "test.stands_still", "seconds": 0.1})
+        result = pipe.run("table")
+        assert result.ok and result.function_test == "test.stands_still.v1"
+        prompt = json.dumps(script.requests[0].messages)
+        assert "nothing may move more than 1 mm" in prompt
+        assert result.verdict.stages == ["format", "position", "physics"]
+    finally:
+        p2c.function_tests.unregister("test.stands_still.v1")
