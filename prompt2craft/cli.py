@@ -234,8 +234,9 @@ def cmd_render(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------------------- generate
 
 
-def _backend_spec(args: argparse.Namespace) -> Any:
-    """The backend named by ``--llm`` / ``--backend`` (+ ``--responses``, ``--api-base``, …)."""
+def _backend_spec(args: argparse.Namespace, configured: dict[str, Any]) -> Any:
+    """The backend named by ``--llm`` / ``--backend`` (+ ``--responses``, ``--api-base``, …);
+    ``--temperature`` alone changes the ``configured`` backend (the config's, or offline)."""
     if args.llm and args.backend:
         raise ConfigurationError(
             "give either --llm MODEL (a provider model through litellm) or --backend NAME (a "
@@ -267,26 +268,24 @@ def _backend_spec(args: argparse.Namespace) -> Any:
     if args.responses and (spec is None or "path" not in spec):
         raise ConfigurationError("--responses FILE_OR_DIR goes with --backend replay")
     if args.temperature is not None:
-        if spec is None:
-            spec = {"type": "offline"}
-        spec["temperature"] = args.temperature
+        spec = {**(spec or configured), "temperature": args.temperature}
     return spec
 
 
 def _pipeline(args: argparse.Namespace) -> Pipeline:
     from prompt2craft.pipeline.pipeline import Pipeline
 
+    base = Pipeline.from_config(args.config) if args.config is not None else None
+    configured = base.to_config()["backend"] if base is not None else {"type": "offline"}
     changes: dict[str, Any] = {}
-    backend = _backend_spec(args)
+    backend = _backend_spec(args, configured)
     if backend is not None:
         changes["backend"] = backend
     for option in ("strategy", "samples", "scene", "cache"):
         value = getattr(args, option)
         if value is not None:
             changes[option] = value
-    if args.config is not None:
-        return Pipeline.from_config(args.config).replace(**changes)
-    return Pipeline(**changes)
+    return base.replace(**changes) if base is not None else Pipeline(**changes)
 
 
 def _generate_json(result: CraftResult, out: str) -> dict[str, Any]:

@@ -660,3 +660,16 @@ def test_generate_backend_with_a_colon_says_how_to_replay(
     code, _, err = run(capsys, "generate", "--category", "truck", "--backend", "replay:x.json",
                        "--out", tmp_path / "o")  # fmt: skip
     assert_usage_error(code, err, "--backend replay --responses FILE_OR_DIR")
+
+
+def test_generate_temperature_changes_the_configured_backend(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    config = tmp_path / "noisy.toml"
+    config.write_text('[backend]\ntype = "offline"\nfenced = false\n', encoding="utf-8")
+    code, _, err = run(capsys, "generate", "--category", "table", "--config", config,
+                       "--temperature", "0.5", "--strategy", "none",
+                       "--out", tmp_path / "o")  # fmt: skip
+    saved = json.loads((tmp_path / "o" / "attempts.json").read_text())
+    assert saved["config"]["backend"] == {"type": "offline.v1", "fenced": False, "temperature": 0.5}
+    assert code in (0, 1) and "Traceback" not in err

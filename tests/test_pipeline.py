@@ -358,6 +358,10 @@ def test_config_errors_name_what_is_allowed(tmp_path: Path) -> None:
         p2c.Pipeline.from_config(bad)
     with pytest.raises(ConfigurationError, match="samples must be a whole number"):
         p2c.Pipeline(samples=0)
+    with pytest.raises(ConfigurationError, match="concurrency must be a whole number"):
+        p2c.Pipeline(concurrency=0)
+    with pytest.raises(ConfigurationError, match="select must be 'first' or 'best'"):
+        p2c.Pipeline(select="fastest")  # type: ignore[arg-type]
     with pytest.raises(ConfigurationError, match="has no option 'temprature'"):
         p2c.Pipeline({"type": "offline", "temprature": 1})
 

@@ -132,8 +132,12 @@ class Pipeline:
         if select not in ("first", "best"):
             raise ConfigurationError(f"select must be 'first' or 'best', got {select!r}")
         self.select: Select = select
-        self.concurrency = _positive(concurrency or self.samples, "concurrency")
-        self.max_image_side_px = _positive(max_image_side_px or 1024, "max_image_side_px")
+        self.concurrency = _positive(
+            self.samples if concurrency is None else concurrency, "concurrency"
+        )
+        self.max_image_side_px = _positive(
+            1024 if max_image_side_px is None else max_image_side_px, "max_image_side_px"
+        )
         self.scene = resolve_scene(scene)
         self.prompts = _prompts(prompts)
         self.validators = tuple(
