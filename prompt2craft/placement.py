@@ -1,13 +1,14 @@
 """Placement: a format-valid ``CraftPlan`` and a ``Scene`` give a posed ``Assembly`` or failures.
 
 Implements ``docs/template-format.md`` exactly: surface contacts flush and aligned, holes sized
-from the part inserted into them plus a clearance, inserted parts coaxial (centred in a FULL hole,
-against the floor of a HALF hole). The connection graph is walked from a root part; every other
-connection (a cycle) must agree within a tolerance.
+from the part inserted into them plus a clearance, inserted parts coaxial (against the floor of a
+HALF hole; sliding along a FULL hole, placed by the rules of "Sliding in through holes"). Exact
+connections that disagree, or parts that cannot pass through all their through holes, fail.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections import deque
@@ -265,13 +266,32 @@ def _wall(
     return min(host_size[i] / 2 - (abs(offset[i]) + half[k]) for k, i in enumerate(cross))
 
 
-def _offset(
+@dataclass(frozen=True)
+class _Edge:
+    """One connection as placement constraints: ``P - Q = offset`` on every axis but
+    ``slide_axis``, where ``-slack <= P - Q <= slack`` (a part in a FULL hole can slide).
+
+    ``P`` is the part that declares the connection, ``Q`` its ``to_part`` (centres, mm).
+    """
+
+    part: Part
+    connection: Connection
+    offset: tuple[float, float, float]
+    slide_axis: int | None = None
+    slack: float = 0.0
+
+    @property
+    def names(self) -> tuple[str, str]:
+        return self.part.name, self.connection.to_part
+
+
+def _edge(
     part: Part,
     connection: Connection,
     extents: dict[str, Vec3],
     holes: dict[tuple[str, str], _Hole],
-) -> list[float]:
-    """Centre of ``part`` minus centre of ``connection.to_part``, by the connection's rules."""
+) -> _Edge:
+    """The constraints of one connection, by the rules of ``docs/template-format.md``."""
     own, other = extents[part.name], extents[connection.to_part]
     if connection.contact_type is ContactType.SURFACE:
         face = connection.to_face
@@ -286,15 +306,41 @@ def _offset(
             offset[axis] = (
                 slack if align.value in _POSITIVE else -slack if align.value in _NEGATIVE else 0
             )
-        return offset
+        return _Edge(part, connection, (offset[0], offset[1], offset[2]))
     hole = holes[(connection.to_part, connection.to_modification or "")]
     offset = list(hole.offset)
     axis = hole.modification.axis
     if hole.modification.full:
+        # Along a through hole the part may slide while it still passes through the whole hole
+        # (or, when shorter than the hole, stays inside it).
         offset[axis] = 0.0
-    else:  # the part's end on the hole's floor (the host's centre plane), out through the opening
-        offset[axis] = hole.modification.entry_face.sign * own[axis] / 2
-    return offset
+        return _Edge(
+            part,
+            connection,
+            (offset[0], offset[1], offset[2]),
+            axis,
+            abs(own[axis] - hole.length) / 2,
+        )
+    # A HALF hole: the part's end on the hole's floor (the host's centre plane), out through
+    # the opening.
+    offset[axis] = hole.modification.entry_face.sign * own[axis] / 2
+    return _Edge(part, connection, (offset[0], offset[1], offset[2]))
+
+
+class _Problems:
+    """The worst disagreement found for each connection (one failure per connection)."""
+
+    def __init__(self) -> None:
+        self.worst: dict[int, tuple[float, int, Failure]] = {}
+
+    def add(self, edge: _Edge, size_mm: float, failure: Failure) -> None:
+        key = id(edge.connection)
+        if key not in self.worst or size_mm > self.worst[key][0]:
+            order = self.worst[key][1] if key in self.worst else len(self.worst)
+            self.worst[key] = (size_mm, order, failure)
+
+    def failures(self) -> list[Failure]:
+        return [failure for _, _, failure in sorted(self.worst.values(), key=lambda w: w[1])]
 
 
 def _walk(
@@ -304,39 +350,364 @@ def _walk(
     settings: PlacementSettings,
     failures: list[Failure],
 ) -> dict[str, list[float]]:
-    """Centres of all parts, group by group; cycles that disagree become failures."""
-    neighbours: dict[str, list[tuple[str, list[float], Part, Connection]]] = {
-        n: [] for n in plan.names
-    }
-    for part, connection in plan.edges():
-        offset = _offset(part, connection, extents, holes)  # part = to_part + offset
-        neighbours[connection.to_part].append((part.name, offset, part, connection))
-        neighbours[part.name].append((connection.to_part, [-d for d in offset], part, connection))
-    centers: dict[str, list[float]] = {}
-    checked: set[int] = set()
-    for root in plan.names:
-        if root in centers:
-            continue
-        centers[root] = [0.0, 0.0, 0.0]
-        queue = deque([root])
-        while queue:
-            current = queue.popleft()
-            for other, offset, part, connection in neighbours[current]:
-                expected = [centers[current][i] + offset[i] for i in range(3)]
-                if other not in centers:
-                    centers[other] = expected
-                    queue.append(other)
-                    checked.add(id(connection))
-                elif id(connection) not in checked:
-                    checked.add(id(connection))
-                    errors = [centers[other][i] - expected[i] for i in range(3)]
-                    worst = max(range(3), key=lambda i: abs(errors[i]))
-                    if abs(errors[worst]) > settings.cycle_tolerance_mm:
-                        failures.append(_cycle_failure(part, connection, worst, errors[worst]))
+    """Centres of all parts, axis by axis; constraints no position satisfies become failures.
+
+    Each axis is solved on its own (``_Axis``): first every part but the holed parts threaded on
+    a shaft, then (once all three axes are known, so it is clear which parts lie on a shaft's
+    line) the threaded parts in the gaps their shaft leaves.
+    """
+    edges = [_edge(part, connection, extents, holes) for part, connection in plan.edges()]
+    degree = dict.fromkeys(plan.names, 0)
+    for edge in edges:
+        for name in edge.names:
+            degree[name] += 1
+    problems = _Problems()
+    tolerance = settings.cycle_tolerance_mm
+    solvers = [_Axis(axis, plan, extents, edges, degree, tolerance, problems) for axis in range(3)]
+    centers = {name: [0.0, 0.0, 0.0] for name in plan.names}
+
+    def update() -> None:
+        for solver in solvers:
+            for name, value in solver.positions().items():
+                centers[name][solver.axis] = value
+
+    update()
+    for solver in solvers:
+        solver.thread(centers)
+    update()
+    for solver in solvers:
+        solver.check_slides()
+    failures.extend(problems.failures())
     return centers
 
 
-def _cycle_failure(part: Part, connection: Connection, axis: int, error: float) -> Failure:
+class _Axis:
+    """Positions along one axis.
+
+    1. Rigid clusters: parts joined by exact constraints on this axis (surface contacts, HALF
+       holes, FULL holes across their axis), by breadth-first search; disagreements are
+       failures.
+    2. Sliding constraints (FULL holes along this axis) join the clusters. A cluster is
+       *threaded* on a shaft when it holds the holes a single shaft goes through and nothing
+       else positions it along the axis (a wheel on an axle); when every holed cluster on a
+       shaft is like that (an axle through a body and two wheels, nothing else), the largest by
+       volume is not threaded: it is what the shaft goes through.
+    3. The other clusters are placed from a reference (the largest by volume, then the most
+       parts, the most connections, the first name) outwards, layer by layer, each at the
+       middle of the range that every constraint from the clusters already placed allows: a
+       shaft through several holes passes through all of them, centred; an empty range is a
+       failure naming the millimetres missing.
+    4. Threaded clusters go into the free stretches of their shaft, the parts lying on the
+       shaft's line (overlapping its cross-section and touching or crossing its span) being the
+       obstacles: stretches between two obstacles first, the clusters spread evenly over them
+       and each centred in its share; otherwise flush to the shaft's free ends, + end first,
+       alternating, in name order.
+    Every sliding constraint is checked at the end. All choices go by names and sizes, never by
+    the order of parts or connections.
+    """
+
+    def __init__(
+        self,
+        axis: int,
+        plan: CraftPlan,
+        extents: dict[str, Vec3],
+        edges: list[_Edge],
+        degree: dict[str, int],
+        tolerance_mm: float,
+        problems: _Problems,
+    ) -> None:
+        self.axis = axis
+        self.extents = extents
+        self.tolerance = tolerance_mm
+        self.problems = problems
+        self.slides = [edge for edge in edges if edge.slide_axis == axis]
+        self.cluster_of: dict[str, int] = {}
+        self.offset_in: dict[str, float] = {}  # position in the cluster's frame
+        self.clusters: list[list[str]] = []
+        self._rigid(sorted(plan.names), [edge for edge in edges if edge.slide_axis != axis])
+        self.key = {
+            index: (
+                -sum(math.prod(extents[name]) for name in members),
+                -len(members),
+                -sum(degree[name] for name in members),
+                min(members),
+            )
+            for index, members in enumerate(self.clusters)
+        }
+        self.neighbours: dict[int, set[int]] = {i: set() for i in range(len(self.clusters))}
+        for edge in self.slides:
+            first, second = (self.cluster_of[name] for name in edge.names)
+            if first != second:
+                self.neighbours[first].add(second)
+                self.neighbours[second].add(first)
+        self.threaded = self._threaded()
+        self.explained: set[int] = set()  # edges of an empty range, already reported
+        self.place: dict[int, float] = {}  # cluster -> position of its frame
+        self._place_core()
+
+    # ------------------------------------------------------------------ rigid clusters
+
+    def _rigid(self, names: list[str], rigid: list[_Edge]) -> None:
+        adjacency: dict[str, list[tuple[str, float, _Edge]]] = {name: [] for name in names}
+        for edge in rigid:
+            first, second = edge.names
+            adjacency[second].append((first, edge.offset[self.axis], edge))
+            adjacency[first].append((second, -edge.offset[self.axis], edge))
+        seen: set[int] = set()
+        for root in names:
+            if root in self.cluster_of:
+                continue
+            index = len(self.clusters)
+            self.clusters.append([root])
+            self.cluster_of[root], self.offset_in[root] = index, 0.0
+            queue = deque([root])
+            while queue:
+                current = queue.popleft()
+                for other, delta, edge in adjacency[current]:
+                    expected = self.offset_in[current] + delta
+                    if other not in self.cluster_of:
+                        self.cluster_of[other], self.offset_in[other] = index, expected
+                        self.clusters[index].append(other)
+                        queue.append(other)
+                    elif id(edge) not in seen:
+                        error = self.offset_in[other] - expected
+                        sign = 1.0 if other == edge.names[0] else -1.0
+                        if abs(error) > self.tolerance:
+                            failure = _cycle_failure(edge, self.axis, sign * error)
+                            self.problems.add(edge, abs(error), failure)
+                    seen.add(id(edge))
+
+    # ------------------------------------------------------------------ sliding
+
+    def position(self, name: str) -> float:
+        return self.place.get(self.cluster_of[name], 0.0) + self.offset_in[name]
+
+    def span(self, name: str) -> tuple[float, float]:
+        center, half = self.position(name), self.extents[name][self.axis] / 2
+        return center - half, center + half
+
+    def positions(self) -> dict[str, float]:
+        return {name: self.position(name) for name in self.cluster_of}
+
+    def _between(self, edge: _Edge) -> tuple[int, int]:
+        first, second = (self.cluster_of[name] for name in edge.names)
+        return first, second
+
+    def _shaft_of(self, cluster: int) -> str | None:
+        """The one shaft threaded through holes of ``cluster``, when that is all that positions
+        it along the axis (and the shaft is at least as long as the cluster); else None."""
+        constraints = [e for e in self.slides if cluster in self._between(e)]
+        outside = [e for e in constraints if len(set(self._between(e))) == 2]
+        shafts = {e.part.name for e in outside}
+        if len(shafts) != 1 or any(self.cluster_of[e.part.name] == cluster for e in outside):
+            return None
+        shaft = shafts.pop()
+        if len(self.neighbours[cluster]) != 1:
+            return None
+        return shaft if self.extents[shaft][self.axis] >= self._width(cluster) - 1e-9 else None
+
+    def _threaded(self) -> dict[int, str]:
+        candidates = {c: s for c in self.neighbours if (s := self._shaft_of(c)) is not None}
+        by_shaft: dict[str, list[int]] = {}
+        for cluster, shaft in candidates.items():
+            by_shaft.setdefault(shaft, []).append(cluster)
+        for shaft, clusters in by_shaft.items():
+            home = self.cluster_of[shaft]
+            if self.neighbours[home] <= set(clusters):  # the shaft goes through nothing else
+                del candidates[min(clusters, key=self.key.__getitem__)]
+        return candidates
+
+    def _place_core(self) -> None:
+        core = [c for c in range(len(self.clusters)) if c not in self.threaded]
+        for start in sorted(core, key=self.key.__getitem__):
+            if start in self.place:
+                continue
+            component = self._component(start, core)
+            reference = min(component, key=self.key.__getitem__)
+            self.place[reference] = 0.0
+            layer = self._next_layer([reference], component)
+            while layer:
+                for cluster in layer:  # each from the layers before it only
+                    self._place_in_range(cluster)
+                layer = self._next_layer(layer, component)
+
+    def _component(self, start: int, core: list[int]) -> set[int]:
+        allowed = set(core)
+        found, queue = {start}, deque([start])
+        while queue:
+            for other in self.neighbours[queue.popleft()]:
+                if other in allowed and other not in found:
+                    found.add(other)
+                    queue.append(other)
+        return found
+
+    def _next_layer(self, layer: list[int], component: set[int]) -> list[int]:
+        following = {
+            n for c in layer for n in self.neighbours[c] if n in component and n not in self.place
+        }
+        return sorted(following, key=self.key.__getitem__)
+
+    def _width(self, cluster: int) -> float:
+        low, high = self._extent_in(cluster)
+        return high - low
+
+    def _extent_in(self, cluster: int) -> tuple[float, float]:
+        members = self.clusters[cluster]
+        low = min(self.offset_in[n] - self.extents[n][self.axis] / 2 for n in members)
+        high = max(self.offset_in[n] + self.extents[n][self.axis] / 2 for n in members)
+        return low, high
+
+    def _place_in_range(self, cluster: int) -> None:
+        low, high = -math.inf, math.inf
+        low_edge = high_edge = None
+        for edge in self.slides:
+            first, second = self._between(edge)
+            if cluster not in (first, second) or first == second:
+                continue
+            other = second if first == cluster else first
+            if other not in self.place:
+                continue
+            # P - Q in [-slack, slack], written for this cluster's frame position
+            mine, theirs = edge.names if first == cluster else edge.names[::-1]
+            base = self.position(theirs) - self.offset_in[mine]
+            lo, hi = base - edge.slack, base + edge.slack
+            if lo > low:
+                low, low_edge = lo, edge
+            if hi < high:
+                high, high_edge = hi, edge
+        if low > high + self.tolerance:
+            assert low_edge is not None and high_edge is not None
+            missing = low - high
+            failure = _slide_failure(high_edge, self.axis, missing, other=low_edge)
+            self.problems.add(high_edge, missing, failure)
+            self.explained |= {id(low_edge), id(high_edge)}
+        self.place[cluster] = (low + high) / 2
+
+    def thread(self, centers: dict[str, list[float]]) -> None:
+        """Place the threaded clusters (``centers`` holds every part's position on all axes)."""
+        by_shaft: dict[str, list[int]] = {}
+        for cluster, shaft in self.threaded.items():
+            by_shaft.setdefault(shaft, []).append(cluster)
+        for shaft in sorted(by_shaft):
+            clusters = sorted(by_shaft[shaft], key=lambda c: min(self.clusters[c]))
+            self._thread(shaft, clusters, centers)
+
+    def _on_line(self, shaft: str, name: str, centers: dict[str, list[float]]) -> bool:
+        """Whether ``name`` overlaps ``shaft``'s cross-section (both other axes)."""
+        for i in range(3):
+            if i == self.axis:
+                continue
+            reach = (self.extents[shaft][i] + self.extents[name][i]) / 2
+            if abs(centers[shaft][i] - centers[name][i]) >= reach - 1e-9:
+                return False
+        return True
+
+    def _thread(self, shaft: str, clusters: list[int], centers: dict[str, list[float]]) -> None:
+        start, end = self.span(shaft)
+        mine = {name for c in clusters for name in self.clusters[c]}
+        obstacles = sorted(
+            self.span(name)
+            for name in self.cluster_of
+            if name != shaft
+            and name not in mine
+            and self.cluster_of[name] not in self.threaded
+            and self._on_line(shaft, name, centers)
+        )
+        merged: list[list[float]] = []  # obstacles touching or crossing the shaft, merged
+        for low, high in obstacles:
+            if high < start - 1e-9 or low > end + 1e-9:
+                continue
+            if merged and low <= merged[-1][1] + 1e-9:
+                merged[-1][1] = max(merged[-1][1], high)
+            else:
+                merged.append([low, high])
+        stretches = [(a[1], b[0]) for a, b in itertools.pairwise(merged) if b[0] > a[1]]
+        if stretches:  # between two obstacles: spread evenly, each centred in its share
+            shares: dict[int, list[int]] = {}
+            for index, cluster in enumerate(clusters):
+                shares.setdefault(index % len(stretches), []).append(cluster)
+            for which, members in shares.items():
+                low, high = stretches[which]
+                size = (high - low) / len(members)
+                for k, cluster in enumerate(members):
+                    self._center_at(cluster, low + (k + 0.5) * size)
+            return
+        ends = [
+            side
+            for side, free in (
+                (+1, not merged or merged[-1][1] < end - 1e-9),
+                (-1, not merged or merged[0][0] > start + 1e-9),
+            )
+            if free
+        ]
+        top, bottom = end, start
+        for index, cluster in enumerate(clusters):
+            low, high = self._extent_in(cluster)
+            side = ends[index % len(ends)] if ends else 0
+            if side > 0:  # flush to the + end, then inwards
+                self.place[cluster] = top - high
+                top -= high - low
+            elif side < 0:
+                self.place[cluster] = bottom - low
+                bottom += high - low
+            else:  # the whole shaft is covered: centred (the collision check says the rest)
+                self._center_at(cluster, (start + end) / 2)
+
+    def _center_at(self, cluster: int, center: float) -> None:
+        low, high = self._extent_in(cluster)
+        self.place[cluster] = center - (low + high) / 2
+
+    def check_slides(self) -> None:
+        """Every sliding constraint, once every part is placed."""
+        for edge in self.slides:
+            if id(edge) in self.explained:
+                continue
+            first, second = edge.names
+            beyond = abs(self.position(first) - self.position(second)) - edge.slack
+            if beyond > self.tolerance:
+                self.problems.add(edge, beyond, _slide_failure(edge, self.axis, beyond))
+
+
+def _slide_failure(edge: _Edge, axis: int, missing: float, other: _Edge | None = None) -> Failure:
+    """A part in a FULL hole that cannot pass through it (or stay in it), along ``axis``;
+    ``other`` is the constraint it conflicts with, when one does."""
+    part, connection = edge.part, edge.connection
+    where = f"part '{part.name}' > connection to '{connection.to_part}'"
+    hole = f"hole '{connection.to_modification}' of '{connection.to_part}'"
+    if other is None or other is edge:
+        conflict = f"'{part.name}' is not through {hole}"
+    elif other.connection.contact_type is ContactType.INSERTED:
+        conflict = (
+            f"no position along {AXES[axis]} lets '{part.name}' pass through {hole} while "
+            f"'{other.part.name}' passes through hole '{other.connection.to_modification}' of "
+            f"'{other.connection.to_part}'"
+        )
+    else:
+        conflict = (
+            f"no position along {AXES[axis]} lets '{part.name}' pass through {hole} while "
+            f"'{other.part.name}' keeps its Surface contact with '{other.connection.to_part}'"
+        )
+    return Failure(
+        code="position.inconsistent_cycle",
+        message=(
+            f"{where}: {conflict}: {missing:.2f} mm are missing along {AXES[axis]}. A part in a "
+            f"FULL (through) hole may slide along the hole but must pass through all of it (or "
+            f"stay inside it when shorter): use a longer shaft, move the holed parts "
+            f"{missing:.2f} mm closer together, or change the other connections."
+        ),
+        location=where,
+        details={
+            "part": part.name,
+            "to_part": connection.to_part,
+            "axis": AXES[axis],
+            "disagreement_mm": round(missing, 6),
+            "missing_mm": round(missing, 6),
+        },
+    )
+
+
+def _cycle_failure(edge: _Edge, axis: int, error: float) -> Failure:
+    part, connection = edge.part, edge.connection
     where = f"part '{part.name}' > connection to '{connection.to_part}'"
     how = (
         f"{connection.contact_type.value} on face {connection.to_face.value}"
