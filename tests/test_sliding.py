@@ -122,9 +122,17 @@ def test_the_papers_scooter_places_with_each_wheel_centred_between_its_supports(
         assert placed[axle][2] == placed[wheel][2] and placed[axle][0] == placed[wheel][0]
 
 
-@pytest.mark.parametrize("design", ["scooter", "cart"])
+DESIGNS = {
+    "scooter": scooter,
+    "mirrored scooter": lambda: scooter(mirror=True),
+    "cart": cart,
+    "shuffled cart": lambda: shuffled(cart(), seed=3),
+}
+
+
+@pytest.mark.parametrize("design", sorted(DESIGNS))
 def test_the_designs_pass_the_position_stage_and_roll(design: str) -> None:
-    parts = scooter() if design == "scooter" else cart()
+    parts = DESIGNS[design]()
     verdict = p2c.judge(parts, function="rolling")
     assert verdict.ok, verdict
     turns = verdict.function_result.measurements["turns"]  # type: ignore[union-attr]
