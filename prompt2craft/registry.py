@@ -96,6 +96,9 @@ class Registry(Generic[T]):
         check: Called with ``(name, obj)`` at registration; raises to refuse a malformed component
             (checked when registered, not when first called). It may return a replacement
             factory to store (e.g. a plain function test wrapped as a ``FunctionTest`` class).
+        defaults: Base name -> the version an unversioned name means (``{"hit": "hit.v1"}``),
+            so registering ``hit.v2`` never changes what ``"hit"`` runs; names without a
+            default mean their latest version.
 
     Example:
         >>> @function_tests.register("tips_over.v1")      # doctest: +SKIP
@@ -109,8 +112,10 @@ class Registry(Generic[T]):
         builtin_modules: tuple[str, ...] = (),
         versioned: bool = True,
         check: Callable[[str, Any], None] | None = None,
+        defaults: dict[str, str] | None = None,
     ) -> None:
         self.kind = kind
+        self.defaults = dict(defaults or {})
         self.group = f"prompt2craft.{kind}"
         self.versioned = versioned
         self._builtin_modules = builtin_modules
@@ -199,7 +204,8 @@ class Registry(Generic[T]):
     # ------------------------------------------------------------------ lookup
 
     def get(self, name: str) -> T:
-        """The component of that name; a name without ``.vN`` gives its latest version.
+        """The component of that name; a name without ``.vN`` gives its default version
+        (``defaults``), else its latest.
 
         Raises:
             UnknownComponentError: (a ``LookupError``) with close matches and every name.
@@ -225,6 +231,9 @@ class Registry(Generic[T]):
         name = name.strip().lower().replace("-", "_")
         if name in self._entries:
             return self._entries[name]
+        pinned = self.defaults.get(name)
+        if pinned is not None and pinned in self._entries:
+            return self._entries[pinned]
         versions = [e for e in self._entries.values() if e.base == name and e.version is not None]
         return max(versions, key=lambda e: e.version or 0) if versions else None
 
@@ -565,8 +574,14 @@ function_tests: Registry[Any] = Registry(
         "prompt2craft.physics.support",
     ),
     check=_check_function_test,
+    defaults={"hit": "hit.v1", "support": "support.v1", "rolling": "rolling.v1"},
 )
-"""Physics function tests (``hit``, ``support``, ``rolling`` and users' own)."""
+"""Physics function tests (``hit``, ``support``, ``rolling`` and users' own).
+
+The unversioned names of the paper's tests always mean the paper's version (``hit`` is
+``hit.v1``), whatever newer versions are registered: every category's function, config and the
+paper configuration keep their meaning. Ask for a newer one by its full name (``hit.v2``).
+"""
 
 
 def _check_strategy(name: str, obj: Any) -> None:

@@ -146,7 +146,10 @@ class Pipeline:
         self.function_test = (
             resolve_function_test(function_test) if function_test is not None else None
         )
-        self._tests = {entry.base: entry.name for entry in function_tests.latest()}
+        # what each unversioned test name means now, so a later registration changes nothing
+        self._tests = {
+            entry.base: function_tests.entry(entry.base).name for entry in function_tests.latest()
+        }
         self.physics = settings_of(PhysicsSettings, physics, "physics")
         self.limits = settings_of(FailureLimits, limits, "limits")
         self.placement = settings_of(PlacementSettings, placement, "placement")
