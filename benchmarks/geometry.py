@@ -10,7 +10,14 @@ meshes of holed parts included) and the ratio coal / manifold.
 
 Targets (2 cores): a 10-part craft's collision check under 5 ms without holes, under 20 ms with.
 
-Run: python benchmarks/geometry.py [--repeat N]
+Scaling (issue 9): the collision check of 10 to 200 parts (a tower of cubes face on face, and a
+random heap of cubes and rods with overlaps), with the broad phase (``collision.candidate_pairs``:
+numpy sort-and-sweep on bounding boxes) against the old all-pairs Python loop kept here
+(``all_pairs_verdicts``), verdicts compared; target <= 5 ms for 200 parts without holes. And the
+did-you-mean suggestions (``suggest.close_matches``): 200 unknown names against a 10,000-object
+scene, target < 1 s (difflib alone: ~18 s).
+
+Run: python benchmarks/geometry.py [--repeat N] [--scaling-only]
 """
 
 from __future__ import annotations
@@ -30,9 +37,10 @@ from prompt2craft.assembly import Assembly, PosedPart
 from prompt2craft.geometry import get_kernel
 from prompt2craft.placement import place
 from prompt2craft.plan.models import CraftPlan
+from prompt2craft.position import collision as collision_module
 from prompt2craft.position.collision import CollisionCheck
 from prompt2craft.position.contacts import ContactsCheck
-from prompt2craft.position.shapes import aabb_overlap
+from prompt2craft.position.shapes import PartShapes, aabb_overlap
 from prompt2craft.validation import ValidationContext
 
 TOLERANCE_MM = 0.05
@@ -107,11 +115,126 @@ def manifold_verdicts(assembly: Assembly, kernel: Any) -> set[tuple[str, str]]:
     return colliding
 
 
+def all_pairs_verdicts(assembly: Assembly) -> list[tuple[str, str, float]]:
+    """The old collision loop: every pair in Python, the same narrow phase (the reference)."""
+    shapes = PartShapes(assembly)
+    parts, found = list(assembly.parts), []
+    for i, first in enumerate(parts):
+        for second in parts[i + 1 :]:
+            if min(aabb_overlap(first, second)) <= TOLERANCE_MM:
+                continue
+            hit = collision_module.penetration(
+                shapes.get(first), shapes.get(second), TOLERANCE_MM, shapes
+            )
+            if hit is not None:
+                found.append((first.name, second.name, round(hit.depth_mm, 6)))
+    return found
+
+
+def broad_phase_verdicts(assembly: Assembly) -> list[tuple[str, str, float]]:
+    """The collision check as shipped (broad phase, then the narrow phase)."""
+    report = collision_module.check_assembly(assembly, TOLERANCE_MM)
+    return [(*f.details["parts"], f.details["depth_mm"]) for f in report.failures]
+
+
+def _heap(count: int, seed: int = 0) -> Assembly:
+    """``count`` cubes and rods at random on a coarse grid (touching and overlapping pairs)."""
+    import random
+
+    rng = random.Random(seed)
+    side = 30.0 * round(count ** (1 / 3) + 1)
+    parts = []
+    for i in range(count):
+        center = tuple(float(rng.randrange(0, int(side), 10)) for _ in range(3))
+        if i % 3:
+            size = (20.0, 20.0, 20.0)
+            parts.append(PosedPart(name=f"P{i}", object_name="block", shape="cuboid",
+                                   center_mm=center, extents_mm=size))  # fmt: skip
+        else:
+            axis = i % 2
+            extents = [10.0, 10.0, 10.0]
+            extents[axis] = 40.0
+            parts.append(PosedPart(name=f"P{i}", object_name="rod", shape="cylinder",
+                                   center_mm=center, extents_mm=tuple(extents),
+                                   axis=axis))  # fmt: skip
+    return Assembly(parts=tuple(parts))
+
+
+def scaling(repeat: int) -> int:
+    """The collision check from 10 to 200 parts, broad phase vs all pairs; 1 on a mismatch."""
+    import math
+
+    sizes = (10, 25, 50, 100, 200)
+    print("collision check scaling, median ms (tolerance 0.05 mm, no holes)")
+    print(f"{'craft':<16} {'parts':>5} {'pairs':>6} {'tested':>6} {'colliding':>9} "
+          f"{'broad':>8} {'all-pairs':>9} {'speed-up':>8}  verdicts")  # fmt: skip
+    mismatches, curve = 0, {}
+    for kind in ("tower", "heap"):
+        for count in sizes:
+            assembly = place(_tower(count)).assembly if kind == "tower" else _heap(count)
+            assert assembly is not None
+            same = broad_phase_verdicts(assembly) == all_pairs_verdicts(assembly)
+            mismatches += not same
+            report = collision_module.check_assembly(assembly, TOLERANCE_MM)
+            broad = median_ms(lambda a=assembly: broad_phase_verdicts(a), repeat)
+            old = median_ms(lambda a=assembly: all_pairs_verdicts(a), max(3, repeat // 5))
+            curve[kind, count] = (broad, old)
+            m = report.measurements
+            print(f"{kind:<16} {count:>5} {m['pairs']:>6} {m['pairs_tested']:>6} "
+                  f"{m['colliding_pairs']:>9} {broad:>8.3f} {old:>9.3f} {old / broad:>7.1f}x  "
+                  f"{'identical' if same else 'DIFFERENT'}")  # fmt: skip
+    for kind in ("tower", "heap"):
+        (b10, o10), (b200, o200) = curve[kind, 10], curve[kind, 200]
+        slope = math.log(b200 / b10) / math.log(20)
+        old_slope = math.log(o200 / o10) / math.log(20)
+        print(f"{kind}: growth exponent 10 -> 200 parts: broad phase {slope:.2f}, all pairs "
+              f"{old_slope:.2f}")  # fmt: skip
+    tower = curve["tower", 200][0]
+    status = "ok" if tower <= 5.0 else "MISSED"
+    print(f"200-part tower (no holes): {tower:.3f} ms, target <= 5 ms: {status}")
+    print("broad phase verdicts identical to all pairs" if not mismatches else
+          f"{mismatches} craft(s) with different verdicts")  # fmt: skip
+    return 1 if mismatches else 0
+
+
+def suggestions() -> None:
+    """200 unknown names against a 10,000-object scene (did-you-mean)."""
+    import random
+    import time
+
+    from prompt2craft.scene import object_key
+    from prompt2craft.suggest import close_matches
+
+    rng = random.Random(0)
+    names = [
+        f"block_{rng.randint(10, 250)}x{rng.randint(10, 250)}x{rng.randint(10, 250)}_{i}"
+        if i % 2
+        else f"rod_d{rng.randint(5, 60)}_l{rng.randint(10, 250)}_{i}"
+        for i in range(10_000)
+    ]
+    unknown = [name[:-1] + "q" for name in rng.sample(names, 150)] + [
+        f"wheel_{i}" for i in range(50)
+    ]
+    start = time.perf_counter()
+    for value in unknown:
+        close_matches(value, names, key=object_key)
+    elapsed = time.perf_counter() - start
+    status = "ok" if elapsed < 1.0 else "MISSED"
+    print(f"did-you-mean: 200 unknown names against 10,000 objects: {elapsed:.2f} s "
+          f"(target < 1 s: {status})")  # fmt: skip
+
+
 def main() -> int:
     """Measure and print; return 1 if the two ways disagree on any craft."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=30)
+    parser.add_argument("--scaling-only", action="store_true")
     args = parser.parse_args()
+    failed = scaling(args.repeat)
+    suggestions()
+    print()
+    if args.scaling_only:
+        return failed
     scene = p2c.default_scene()
     kernel = get_kernel("manifold")
     collision, contacts = CollisionCheck(), ContactsCheck()
@@ -180,7 +303,7 @@ def main() -> int:
         print(f"{disagreements} craft(s) where coal and manifold disagree")
         return 1
     print("coal and manifold verdicts agree on every craft")
-    return 0
+    return failed
 
 
 def _holed(part: PosedPart) -> bool:

@@ -3,11 +3,26 @@
 Baselines, measured in the same run:
 - ``bare``: a bare ``mujoco.mj_step`` loop over the same compiled model (the test's own, with its
   pegs and drivers) for the same number of steps, nothing applied: the craft stands still, so
-  MuJoCo itself does less work than under the test's pushes;
+  MuJoCo itself does less work than under the test's pushes (a rolling craft's wheels turning in
+  their holes cost MuJoCo 1.4-1.6x the steps of the craft standing still);
+- ``replay``: a bare ``mj_step`` loop over the same model fed the same inputs as our run (the
+  applied forces ``xfrc_applied``/``qfrc_applied`` and mocap targets, recorded from our run and
+  written only on the steps where they change): the same trajectory, so the same MuJoCo work;
 - ``steps``: the time spent inside ``mj_step`` during our own run (same trajectory).
 ``loop`` is the test's run (its hooks and every step, ``FunctionResult.loop_s``); ``overhead`` =
-loop / bare and ``own`` = loop / steps: the cost of the hooks and the shared failure checks.
-Model building (``build``) and the rest of a run (``run`` = the whole call) are shown apart.
+loop / replay (the target, <= 1.5), ``still`` = loop / bare (the old figure, which counts
+MuJoCo's extra work under the push as ours) and ``own`` = loop / steps: the cost of the hooks and
+the shared failure checks. Model building (``build``) and the rest of a run (``run`` = the whole
+call) are shown apart.
+
+Where the per-step Python time went (pyinstrument, truck, before the changes): 10 % of the loop
+in ``Simulation._check_separation`` (every ``mj_geomDistance`` between the geoms of every
+NON_FIXED pair, wheels being 24 convex pieces, and a Python set of frozensets of the contacts), 5 %
+in ``RollingTest.after_step`` (``np.trace``/``np.clip`` on scalars), 2 % in ``_check_stable``
+(enum look-ups, ``np.max``) and 2 % in ``Simulation.step`` itself (an ``import`` and a property per
+step). Now: the separation check stops at the first geom pair within the limit (trying first the
+pair that cleared it last time) and finds the touching pairs with numpy; the rest is computed
+once in ``Simulation.__post_init__``. Verdicts and measurements are unchanged.
 
 Run: python benchmarks/physics.py [--repeat N]
 """
@@ -26,19 +41,71 @@ from prompt2craft.physics.simulation import Simulation
 from prompt2craft.physics.stage import run_function_test
 
 
-def bare_loop_s(category: str, steps: int) -> float:
-    """Seconds of a bare loop of ``steps`` steps over the function test's own model."""
-    import mujoco
-
+def _craft_and_data(category: str) -> tuple[object, object]:
+    """The function test's own compiled model and data, in the state a real run starts from."""
     test = p2c.function_tests.build(p2c.get_category(category).function)
     assembly = p2c.place(p2c.get_category(category).template).assembly
     craft = build_model(assembly, customize=test.customize)
     data = craft.make_data()
     Simulation(craft, data)  # same initial state as a real run
+    return craft, data
+
+
+def bare_loop_s(category: str, steps: int) -> float:
+    """Seconds of a bare loop of ``steps`` steps over the function test's own model."""
+    import mujoco
+
+    craft, data = _craft_and_data(category)
     start = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(craft.model, data)
     return time.perf_counter() - start
+
+
+Inputs = list[tuple[int, object, object, object]]
+"""Recorded inputs: (step index, xfrc_applied, qfrc_applied, mocap_pos) where they change."""
+
+
+def replay_loop_s(category: str, inputs: Inputs, steps: int) -> float:
+    """Seconds of a bare ``mj_step`` loop fed ``inputs`` (the same trajectory as the run)."""
+    import mujoco
+
+    craft, data = _craft_and_data(category)
+    model = craft.model
+    events = iter(inputs)
+    event = next(events, None)
+    start = time.perf_counter()
+    for index in range(steps):
+        if event is not None and event[0] == index:
+            data.xfrc_applied[:], data.qfrc_applied[:], data.mocap_pos[:] = event[1:]
+            event = next(events, None)
+        mujoco.mj_step(model, data)
+    return time.perf_counter() - start
+
+
+@contextlib.contextmanager
+def recorded_inputs() -> Iterator[Inputs]:
+    """Record the inputs of every ``mujoco.mj_step`` call made inside the block."""
+    import mujoco
+    import numpy as np
+
+    original, inputs = mujoco.mj_step, []
+    state = {"index": 0, "last": None}
+
+    def step(model: object, data: object) -> None:
+        now = (data.xfrc_applied, data.qfrc_applied, data.mocap_pos)
+        last = state["last"]
+        if last is None or not all(np.array_equal(a, b) for a, b in zip(now, last, strict=True)):
+            state["last"] = tuple(np.array(a) for a in now)
+            inputs.append((state["index"], *state["last"]))
+        state["index"] += 1
+        original(model, data)
+
+    mujoco.mj_step = step
+    try:
+        yield inputs
+    finally:
+        mujoco.mj_step = original
 
 
 @contextlib.contextmanager
@@ -69,13 +136,17 @@ def main() -> None:
     print(f"median of {args.repeat} runs; times in seconds")
     print(
         f"{'template':<11} {'test':<8} {'free':>4} {'steps':>5} {'run':>6} {'build':>6} "
-        f"{'loop':>6} {'bare':>6} {'steps':>6} {'overhead':>8} {'own':>5}  verdict"
+        f"{'loop':>6} {'bare':>6} {'replay':>6} {'steps':>6} {'overhead':>8} {'still':>5} "
+        f"{'own':>5}  verdict"
     )
+    worst = 0.0
     for name in p2c.categories.names():
         category = p2c.get_category(name)
         assembly = p2c.place(category.template).assembly
         free = len(assembly.groups(fixed_only=True)) > 1
-        runs, builds, loops, bares, inside = [], [], [], [], []
+        with recorded_inputs() as inputs:
+            run_function_test(category.function, assembly)
+        runs, builds, loops, bares, replays, inside = [], [], [], [], [], []
         for _ in range(args.repeat):
             result = run_function_test(category.function, assembly)
             with timed_steps() as spent:  # a second run: the wrapper would slow the first
@@ -85,16 +156,23 @@ def main() -> None:
             loops.append(result.loop_s)
             inside.append(spent[0])
             bares.append(bare_loop_s(name, result.measurements["steps"]))
-        run, build, loop, bare, steps = (
-            statistics.median(v) for v in (runs, builds, loops, bares, inside)
+            replays.append(replay_loop_s(name, inputs, result.measurements["steps"]))
+        run, build, loop, bare, replay, steps = (
+            statistics.median(v) for v in (runs, builds, loops, bares, replays, inside)
         )
+        worst = max(worst, loop / replay)
         print(
             f"{name:<11} {category.function:<8} {'yes' if free else 'no':>4} "
             f"{result.measurements['steps']:>5} {run:>6.3f} {build:>6.3f} {loop:>6.3f} "
-            f"{bare:>6.3f} {steps:>6.3f} {loop / bare:>8.2f} {loop / steps:>5.2f}  "
+            f"{bare:>6.3f} {replay:>6.3f} {steps:>6.3f} {loop / replay:>8.2f} "
+            f"{loop / bare:>5.2f} {loop / steps:>5.2f}  "
             f"{'pass' if result.ok else result.report.codes}"
         )
-    print("targets: run < 0.5 s without interlocked free parts, < 1 s with; overhead <= 1.5")
+    status = "ok" if worst <= 1.5 else "MISSED"
+    print(
+        f"targets: run < 0.5 s without interlocked free parts, < 1 s with; overhead (loop / "
+        f"replay) <= 1.5: worst {worst:.2f}, {status}"
+    )
 
 
 if __name__ == "__main__":

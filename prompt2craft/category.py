@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from prompt2craft.errors import CategoryError
+from prompt2craft.errors import CategoryError, ConfigurationError
 from prompt2craft.plan.models import CraftPlan
 from prompt2craft.registry import PLAIN_NAME, categories
+
+if TYPE_CHECKING:
+    from prompt2craft.scene import CuboidObject, CylinderObject, Scene
 
 FUNCTIONS = ("hit", "support", "rolling")
 """The paper's target functions; a user category may name any registered function test."""
@@ -64,6 +69,128 @@ class Category(BaseModel):
             f"Category {self.name!r} (function {self.function!r}), template with "
             f"{len(self.template)} parts; minimal parts {{{parts}}}"
         )
+
+
+@dataclass(frozen=True)
+class AdaptedTemplate:
+    """A category's template rewritten for a scene (``adapt_template``).
+
+    Attributes:
+        plan: The template with every object the scene lacks replaced (the template itself
+            when the scene has all of them).
+        replacements: Template object -> the scene object that replaces it, in template order.
+    """
+
+    plan: CraftPlan
+    replacements: dict[str, str]
+
+    @property
+    def adapted(self) -> bool:
+        """True when some object was replaced."""
+        return bool(self.replacements)
+
+    def sentence(self) -> str:
+        """One sentence saying what was replaced (empty when nothing was)."""
+        if not self.replacements:
+            return ""
+        pairs = ", ".join(f"{old} -> {new}" for old, new in self.replacements.items())
+        return (
+            f"This template was written for the default scene and has been adapted to the "
+            f"available objects (each missing object replaced by the available object of the "
+            f"same shape with the closest dimensions: {pairs}), so it may no longer fit together "
+            f"or pass its test as it is: use it as an example of the format."
+        )
+
+
+def dimension_distance(wanted: CuboidObject | CylinderObject, other: Any) -> float:
+    """How far ``other`` is from ``wanted`` in size and proportions (0 = the same dimensions).
+
+    The sum over the compared dimensions of ``|ln(other / wanted)|``: for cuboids the three edge
+    lengths sorted largest first, for cylinders the diameter and the length. Scale-free (twice
+    or half as long count the same) and deterministic; ``inf`` for objects of another shape.
+    """
+    if other.shape != wanted.shape:
+        return math.inf
+    return sum(
+        abs(math.log(b / a)) for a, b in zip(wanted.dimensions, other.dimensions, strict=True)
+    )
+
+
+def nearest_object(wanted: CuboidObject | CylinderObject, scene: Scene) -> Any:
+    """The scene object of ``wanted``'s shape with the smallest ``dimension_distance`` (the first
+    in scene order on a tie), or None when the scene has no object of that shape."""
+    best, best_distance = None, math.inf
+    for obj in scene.objects:
+        distance = dimension_distance(wanted, obj)
+        if distance < best_distance:
+            best, best_distance = obj, distance
+    return best
+
+
+def adapt_template(
+    plan: CraftPlan, scene: Scene, *, source: Scene | None = None, category: str = "template"
+) -> AdaptedTemplate:
+    """The template ``plan`` with each object ``scene`` lacks replaced by its nearest object.
+
+    The rule (``docs/scenes-and-categories.md``): an object the template uses that ``scene``
+    does not have is looked up in ``source`` (the default scene, which the built-in templates
+    are written for) and replaced by the object of ``scene`` of the same shape (cuboid or
+    cylinder) whose dimensions are closest (``dimension_distance``; ties: scene order). A
+    cuboid part's ``Orientation`` keeps its order: the new object's longest edge goes where the
+    old one's longest was, and so on; a cylinder's axis is kept. Holes, connections and names are
+    unchanged, so the adapted template may no longer place or pass its test.
+
+    Raises:
+        ConfigurationError: the scene has no object of a shape the template needs (naming the
+            shape, the template's object and the category), or a template object is in neither
+            scene.
+    """
+    from prompt2craft.scene import default_scene
+
+    source = source if source is not None else default_scene()
+    replacements: dict[str, Any] = {}
+    for part in plan:
+        name = part.available_obj
+        if name in replacements or scene.get(name) is not None:
+            continue
+        wanted = source.get(name)
+        if wanted is None:
+            raise ConfigurationError(
+                f"the {category} template uses object {name!r}, which is neither in scene "
+                f"{scene.name!r} nor in scene {source.name!r}: it cannot be adapted"
+            )
+        found = nearest_object(wanted, scene)
+        if found is None:
+            raise ConfigurationError(
+                f"scene {scene.name!r} has no {wanted.shape}: the {category} template needs one "
+                f"(it uses {name!r}, a {wanted.describe().split(': ', 1)[1]}); add a "
+                f"{wanted.shape} to the scene or use another scene"
+            )
+        replacements[name] = (wanted, found)
+    if not replacements:
+        return AdaptedTemplate(plan=plan, replacements={})
+    data = json.loads(plan.model_dump_json(by_alias=True))
+    for part in data:
+        if part["Available_obj"] not in replacements:
+            continue
+        wanted, found = replacements[part["Available_obj"]]
+        part["Available_obj"] = found.name
+        if wanted.shape == "cuboid":
+            part["Orientation"] = _reoriented(part["Orientation"], found.dimensions)
+    return AdaptedTemplate(
+        plan=CraftPlan.model_validate(data),
+        replacements={old: new.name for old, (_, new) in replacements.items()},
+    )
+
+
+def _reoriented(orientation: list[float], dimensions: tuple[float, ...]) -> list[float]:
+    """``dimensions`` (largest first) placed on the axes in ``orientation``'s order: the axis
+    with the longest old edge gets the longest new one (ties: X before Y before Z)."""
+    ranked = sorted(range(3), key=lambda axis: (-float(orientation[axis]), axis))
+    result = [0.0, 0.0, 0.0]
+    for axis, size in zip(ranked, dimensions, strict=True):
+        result[axis] = size
+    return [int(d) if float(d).is_integer() else d for d in result]
 
 
 def load_category(path: str | Path) -> Category:

@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from prompt2craft.category import Category, get_category
+from prompt2craft.category import Category, adapt_template, get_category
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.image import DEFAULT_MAX_SIDE_PX, EncodedImage, ImageInput, encode_image
 from prompt2craft.llm.base import LLMRequest
@@ -175,6 +175,9 @@ class Prompt:
         feedback_given: True when the last user message is failure feedback.
         image: The image sent in the initial message, or None for a text-only prompt.
         templates: The templates the messages were rendered from (used by ``with_feedback``).
+        warnings: What the caller should know about the prompt, e.g. that the category's
+            template was adapted to the scene (``adapt_template``).
+        template: The template plan the prompt shows (paper JSON), for offline planners.
     """
 
     messages: tuple[dict[str, Any], ...]
@@ -184,6 +187,8 @@ class Prompt:
     feedback_given: bool = False
     image: EncodedImage | None = None
     templates: PromptTemplates = field(default_factory=PromptTemplates.default)
+    warnings: tuple[str, ...] = ()
+    template: str | None = None
 
     @property
     def text(self) -> str:
@@ -233,6 +238,7 @@ class Prompt:
             function=self.function,
             attempt=self.attempt,
             seed=seed,
+            template=self.template,
         )
 
     def again(self) -> Prompt:
@@ -358,16 +364,32 @@ def build_prompt(
             ``$function_description``.
 
     Returns:
-        The prompt of attempt 0.
+        The prompt of attempt 0. When ``scene`` lacks objects the category's template uses,
+        the template shown is adapted to it (``category.adapt_template``: each missing object
+        replaced by the scene's object of the same shape with the closest dimensions), the
+        prompt says so in one sentence before the template, and ``Prompt.warnings`` lists the
+        replacements.
 
     Raises:
         UnknownComponentError: no category of that name, or ``function_test`` names no
             registered test.
+        ConfigurationError: the scene has no object of a shape the template needs.
         ImageError: the image cannot be used (see ``encode_image``).
     """
     if isinstance(category, str):
         category = get_category(category)
     scene = scene if scene is not None else default_scene()
+    adapted = adapt_template(category.template, scene, category=category.name)
+    template = adapted.plan.to_json(indent=2)
+    warnings: tuple[str, ...] = ()
+    if adapted.adapted:
+        template = f"{adapted.sentence()}\n{template}"
+        pairs = ", ".join(f"{old} -> {new}" for old, new in adapted.replacements.items())
+        warnings = (
+            f"the {category.name} template uses objects scene {scene.name!r} lacks; they were "
+            f"replaced by the nearest objects of the same shape ({pairs}), so the template "
+            f"shown may no longer place or pass its test",
+        )
     function = function or category.function
     templates = templates or PromptTemplates.default()
     if image is not None and not isinstance(image, EncodedImage):
@@ -378,7 +400,7 @@ def build_prompt(
         values,
         function_description=function_description or describe_function(function, function_test),
         subject="the object in the image" if image is not None else f"a typical {category.name}",
-        template=category.template_json(),
+        template=template,
         objects=scene.describe(),
         minimal_parts=json.dumps(category.heuristics.minimal_parts),
         constraint=category.heuristics.constraint,
@@ -394,4 +416,6 @@ def build_prompt(
         function=function,
         image=image,
         templates=templates,
+        warnings=warnings,
+        template=adapted.plan.to_json(indent=2),
     )

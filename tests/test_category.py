@@ -144,3 +144,28 @@ def test_bad_category_file_names_file_and_fields(tmp_path: Path) -> None:
     (tmp_path / "broken.json").write_text("{")
     with pytest.raises(CategoryError, match="not valid JSON"):
         load_category(tmp_path / "broken.json")
+
+
+def test_adapt_template_rule() -> None:
+    from prompt2craft.category import adapt_template, dimension_distance, nearest_object
+    from prompt2craft.errors import ConfigurationError
+    from prompt2craft.scene import CuboidObject, CylinderObject, Scene, default_scene
+
+    block = default_scene()["block_100x30x30"]
+    near = CuboidObject(name="near", size_mm=(30, 100, 30))  # same dimensions, permuted
+    far = CuboidObject(name="far", size_mm=(50, 15, 15))
+    assert dimension_distance(block, near) == 0.0
+    assert dimension_distance(block, CylinderObject(name="c", diameter_mm=30, length_mm=100)) == (
+        float("inf")
+    )
+    scene = Scene(
+        name="s", objects=(far, near, CylinderObject(name="c", diameter_mm=5, length_mm=5))
+    )
+    assert nearest_object(block, scene) is near
+    template = p2c.get_category("hammer").template
+    adapted = adapt_template(template, scene)
+    assert adapted.replacements == {"block_100x30x30": "near", "rod_d20_l200": "c"}
+    assert adapted.plan.part("Head_1").orientation == (100.0, 30.0, 30.0)
+    assert adapt_template(template, default_scene()).plan is template
+    with pytest.raises(ConfigurationError, match="has no cylinder"):
+        adapt_template(template, Scene(name="only_boxes", objects=(near,)))

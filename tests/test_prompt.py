@@ -371,3 +371,77 @@ def test_every_shipped_category_builds_a_prompt(name: str, image: np.ndarray) ->
     assert describe_function(category.function) in text
     assert prompt.function == category.function
     assert "$" not in text
+
+
+# ------------------------------------------------------------------ a user's own scene
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _lab_drawer() -> Scene:
+    from prompt2craft.scene import load_scene
+
+    return load_scene(REPO / "configs" / "scenes" / "lab-drawer.toml")
+
+
+def test_the_default_scene_shows_the_template_unchanged() -> None:
+    prompt = build_prompt("hammer", scene=default_scene())
+    assert prompt.warnings == ()
+    assert get_category("hammer").template_json() in prompt.text
+    assert "adapted" not in prompt.text
+
+
+def test_a_user_scene_gets_the_template_adapted_to_its_objects() -> None:
+    from prompt2craft.plan.parse import parse_plan
+
+    scene = _lab_drawer()
+    prompt = build_prompt("hammer", scene=scene)
+    assert len(prompt.warnings) == 1
+    assert "block_100x30x30 -> wood_block" in prompt.warnings[0]
+    assert "rod_d20_l200 -> dowel_20" in prompt.warnings[0]
+    assert "has been adapted to the available objects" in prompt.text
+    assert '"Available_obj": "rod_d20_l200"' not in prompt.text
+    assert '"Available_obj": "dowel_20"' in prompt.text
+    start = prompt.text.index("[\n", prompt.text.index("Template:"))
+    end = prompt.text.index("\n]", start) + 2
+    shown = parse_plan(prompt.text[start:end], scene=scene)
+    assert "format.unknown_object" not in shown.report.codes
+    assert prompt.again().warnings == prompt.warnings
+
+
+@pytest.mark.parametrize(
+    "name", sorted(p.stem for p in (REPO / "prompt2craft/data/templates").glob("*.json"))
+)
+def test_every_template_adapts_to_the_lab_drawer(name: str) -> None:
+    from prompt2craft.plan.parse import parse_plan
+
+    scene = _lab_drawer()
+    prompt = build_prompt(name, scene=scene)
+    assert prompt.warnings
+    start = prompt.text.index("[\n", prompt.text.index("Template:"))
+    shown = parse_plan(prompt.text[start : prompt.text.index("\n]", start) + 2], scene=scene)
+    assert "format.unknown_object" not in shown.report.codes
+
+
+def test_a_scene_without_cylinders_is_refused_naming_the_shape() -> None:
+    scene = Scene(name="blocks", objects=(CuboidObject(name="cube", size_mm=(30, 30, 30)),))
+    with pytest.raises(ConfigurationError, match=r"scene 'blocks' has no cylinder.*hammer"):
+        build_prompt("hammer", scene=scene)
+    table = build_prompt("table", scene=scene)  # cuboids only: adapted
+    assert "cube" in table.warnings[0]
+
+
+def test_a_tiny_scene_picks_the_closest_proportions() -> None:
+    scene = Scene(
+        name="tiny",
+        objects=(
+            CuboidObject(name="slab", size_mm=(200, 100, 10)),
+            CuboidObject(name="bar", size_mm=(120, 25, 25)),
+            CylinderObject(name="peg", diameter_mm=8, length_mm=30),
+            CylinderObject(name="pole", diameter_mm=18, length_mm=180),
+        ),
+    )
+    prompt = build_prompt("hammer", scene=scene)
+    assert "block_100x30x30 -> bar" in prompt.warnings[0]
+    assert "rod_d20_l200 -> pole" in prompt.warnings[0]
+    assert '"Orientation": [120, 25, 25]' in prompt.text  # longest edge kept along X

@@ -143,7 +143,9 @@ class RollingTest(FunctionTest):
 
 def _rotation_vector(rotation: np.ndarray) -> np.ndarray:
     """The axis-angle vector (rad) of a 3 x 3 rotation matrix (angle below pi)."""
-    angle = math.acos(float(np.clip((np.trace(rotation) - 1.0) / 2.0, -1.0, 1.0)))
+    # Scalar arithmetic, not np.trace/np.clip (same values, a fraction of the per-sample cost).
+    cosine = (float(rotation[0, 0] + rotation[1, 1] + rotation[2, 2]) - 1.0) / 2.0
+    angle = math.acos(min(max(cosine, -1.0), 1.0))
     if angle < 1e-12:
         return np.zeros(3)
     axis = np.array(

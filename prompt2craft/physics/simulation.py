@@ -85,6 +85,13 @@ class Simulation:
     _held: list[tuple[str, np.ndarray, np.ndarray | None]] = field(default_factory=list)
     _body_ids: dict[str, int] = field(default_factory=dict)
     _pushed: bool = False
+    # Per-step fast paths, set in __post_init__ (see ``step``; no behaviour of their own).
+    _mj_step: Any = field(default=None, repr=False)
+    _model: Any = field(default=None, repr=False)
+    _warning_kinds: tuple[tuple[str, int], ...] = field(default=(), repr=False)
+    _pair_checks: list[tuple[str, str, int, list[tuple[int, int]]]] = field(
+        default_factory=list, repr=False
+    )
 
     def __post_init__(self) -> None:
         import mujoco
@@ -119,6 +126,28 @@ class Simulation:
                 if not c.fixed and bodies.get(c.part) != bodies.get(c.to_part)
             }
         )
+        # Fast paths of ``step`` and the checks, computed once (the per-step Python time is what
+        # the physics benchmark's overhead measures): the step function and model without a
+        # per-step import or property, the warning indices, and for each NON_FIXED pair its
+        # key in the contact test and every (geom, geom) pair to measure.
+        self._mj_step = mujoco.mj_step
+        self._model = self.craft.model
+        self._warning_kinds = tuple(
+            (name, int(kind))
+            for name, kind in (
+                ("acceleration", mujoco.mjtWarning.mjWARN_BADQACC),
+                ("position", mujoco.mjtWarning.mjWARN_BADQPOS),
+                ("velocity", mujoco.mjtWarning.mjWARN_BADQVEL),
+            )
+        )
+        count = len(self._part_names) + 1
+        self._pair_checks = []
+        for first, second in self._pairs:
+            i, j = self._part_names.index(first), self._part_names.index(second)
+            geoms = [
+                (a, b) for a in self.craft.part_geoms[first] for b in self.craft.part_geoms[second]
+            ]
+            self._pair_checks.append((first, second, min(i, j) * count + max(i, j), geoms))
 
     # ------------------------------------------------------------------ reading the state
 
@@ -215,7 +244,10 @@ class Simulation:
             body = self.body_id(part)
             torque = np.zeros(3)
             if local is not None:
-                x, y, z = self.part_point_m(part, local) - self.data.xipos[body]
+                # part_point_m(part, local), with the rotation read once (the same arithmetic)
+                rotation = self.data.xmat[body].reshape(3, 3)
+                point = self.data.xpos[body] + rotation @ self._offsets[part] + rotation @ local
+                x, y, z = point - self.data.xipos[body]
                 fx, fy, fz = force  # r x F, written out: numpy.cross costs more than the step
                 torque = np.array([y * fz - z * fy, z * fx - x * fz, x * fy - y * fx])
             self.data.xfrc_applied[body, :3] += force
@@ -233,9 +265,7 @@ class Simulation:
         Raises:
             _Stop: internally, on a shared failure (the runner turns it into the result).
         """
-        import mujoco
-
-        mujoco.mj_step(self.model, self.data)
+        self._mj_step(self._model, self.data)
         if self._pushed:
             self.data.qfrc_applied[:] = 0.0
             self._pushed = False
@@ -257,20 +287,10 @@ class Simulation:
     # ------------------------------------------------------------------ shared failures
 
     def _check_stable(self) -> None:
-        import mujoco
-
         counts = self.data.warning.number
-        bad = [
-            name
-            for name, kind in (
-                ("acceleration", mujoco.mjtWarning.mjWARN_BADQACC),
-                ("position", mujoco.mjtWarning.mjWARN_BADQPOS),
-                ("velocity", mujoco.mjtWarning.mjWARN_BADQVEL),
-            )
-            if counts[int(kind)] > 0
-        ]
-        speed = float(np.max(np.abs(self.data.qvel))) if self.model.nv else 0.0
-        if bad or not np.all(np.isfinite(self.data.qpos)) or speed > self.limits.max_speed_m_s:
+        bad = [name for name, kind in self._warning_kinds if counts[kind] > 0]
+        speed = float(np.abs(self.data.qvel).max()) if self._model.nv else 0.0
+        if bad or not np.isfinite(self.data.qpos).all() or speed > self.limits.max_speed_m_s:
             reason = (
                 f"MuJoCo reported a bad {' and '.join(bad)}"
                 if bad
@@ -324,23 +344,28 @@ class Simulation:
 
         if not self._pairs:
             return
-        active = self.data.contact.exclude[: self.data.ncon] == 0
-        touching = {
-            frozenset(self._part_of_geom[pair].tolist())
-            for pair in self.data.contact.geom[: self.data.ncon][active]
-        }
+        ncon = self.data.ncon
+        contacts = self.data.contact
+        touching: set[int] = set()
+        if ncon:
+            active = contacts.exclude[:ncon] == 0
+            parts = self._part_of_geom[contacts.geom[:ncon][active]]  # -1: floor, pegs, ...
+            low, high = np.minimum(parts[:, 0], parts[:, 1]), np.maximum(parts[:, 0], parts[:, 1])
+            touching = set((low * (len(self._part_names) + 1) + high)[low >= 0].tolist())
         limit = self.craft.to_m(self.limits.separation_mm)
-        for first, second in self._pairs:
-            if (
-                frozenset((self._part_names.index(first), self._part_names.index(second)))
-                in touching
-            ):
+        for first, second, key, geoms in self._pair_checks:
+            if key in touching:
                 continue
-            distance = min(
-                mujoco.mj_geomDistance(self.model, self.data, a, b, limit * 1.01, None)
-                for a in self.craft.part_geoms[first]
-                for b in self.craft.part_geoms[second]
-            )
+            # Any geom pair within the limit clears the pair: stop there, trying first the pair
+            # that cleared it last time (the smallest distance is only needed for a failure).
+            distance = math.inf
+            for position, (a, b) in enumerate(geoms):
+                gap = mujoco.mj_geomDistance(self._model, self.data, a, b, limit * 1.01, None)
+                distance = min(distance, gap)
+                if gap <= limit:
+                    if position:
+                        geoms.insert(0, geoms.pop(position))
+                    break
             if distance > limit:
                 gap_mm = self.craft.to_mm(distance)
                 raise _Stop(

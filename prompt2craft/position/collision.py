@@ -3,10 +3,16 @@
 Parts may touch (coincident faces, a wheel's flat face on an axle end, an axle end on a HALF
 hole's floor, a cylinder tangent to a face); they collide when they penetrate deeper than
 ``tolerance_mm`` (default 0.05 mm, option ``{"type": "collision", "tolerance_mm": ...}``).
-Every pair of parts is tested, in assembly order:
+Every pair of parts is decided, in assembly order:
 
 1. Bounding boxes overlapping by at most the tolerance on some axis cannot penetrate deeper
-   than that (moving one part by the overlap separates them): clean, no narrow phase.
+   than that (moving one part by the overlap separates them): clean, no narrow phase. This
+   broad phase is a sort-and-sweep in numpy (``candidate_pairs``: boxes sorted by their low end
+   on the axis where they spread most, each swept against the boxes starting before it ends,
+   then the exact overlap test on the three axes), so only the pairs whose boxes really overlap
+   reach Python: 200 parts take about a millisecond instead of 20,000 Python-level pair tests.
+   It keeps exactly the pairs of the all-pairs test (same arithmetic, same order;
+   ``tests/test_scale.py`` compares them).
 2. The two solid primitives (holes ignored) by ``coal.collide`` with a security margin of
    ``-tolerance``: touching pairs are never collisions, penetration is reported with coal's depth
    and normal. Holes only remove material, so a clean primitive pair is a clean pair.
@@ -23,6 +29,7 @@ Every pair of parts is tested, in assembly order:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -203,6 +210,55 @@ class CollisionCheck(Validator):
         return check_assembly(assembly, tolerance, context.kernel)
 
 
+def candidate_pairs(parts: Sequence[PosedPart], tolerance_mm: float) -> list[tuple[int, int]]:
+    """The index pairs ``(i, j)``, ``i < j``, whose bounding boxes overlap by more than
+    ``tolerance_mm`` on every axis, in assembly order (sorted by ``i``, then ``j``).
+
+    Exactly the pairs for which ``min(aabb_overlap(parts[i], parts[j])) > tolerance_mm``: the
+    sweep (along the axis of widest spread) only drops pairs whose overlap there is not
+    positive, then the same overlap arithmetic (``min(high) - max(low)`` per axis, float64)
+    decides. Boxes with a non-finite bound fall back
+    to testing every pair in Python (``aabb_overlap``'s own NaN behaviour), as does a negative
+    tolerance (the X sweep assumes a positive overlap is needed).
+    """
+    import numpy as np
+
+    count = len(parts)
+    if count < 2:
+        return []
+    low = np.array([part.min_mm for part in parts], dtype=float)
+    high = np.array([part.max_mm for part in parts], dtype=float)
+    if tolerance_mm < 0 or not (np.isfinite(low).all() and np.isfinite(high).all()):
+        return [
+            (i, j)
+            for i in range(count)
+            for j in range(i + 1, count)
+            if not min(aabb_overlap(parts[i], parts[j])) <= tolerance_mm
+        ]
+    # Sweep along the axis where the boxes spread most (a tower is swept along Z), so few
+    # pairs share it; any axis gives the same pairs, since all three overlaps must be positive.
+    axis = int(np.argmax(np.ptp(low + high, axis=0)))
+    order = np.argsort(low[:, axis], kind="stable")
+    sorted_low = low[order, axis]
+    # For the box at sorted position k, the boxes at positions k+1 .. end-1 start (low) before it
+    # ends (high) on that axis: the only ones whose overlap min(high) - low can be positive.
+    ends = np.searchsorted(sorted_low, high[order, axis], side="left")
+    starts = np.arange(1, count + 1)
+    lengths = np.maximum(ends - starts, 0)
+    total = int(lengths.sum())
+    if total == 0:
+        return []
+    first_sorted = np.repeat(np.arange(count), lengths)
+    offsets = np.arange(total) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    second_sorted = np.repeat(starts, lengths) + offsets
+    a, b = order[first_sorted], order[second_sorted]
+    overlap = np.minimum(high[a], high[b]) - np.maximum(low[a], low[b])
+    keep = overlap.min(axis=1) > tolerance_mm
+    i, j = np.minimum(a[keep], b[keep]), np.maximum(a[keep], b[keep])
+    ranked = np.lexsort((j, i))
+    return list(zip(i[ranked].tolist(), j[ranked].tolist(), strict=True))
+
+
 def check_assembly(
     assembly: Assembly, tolerance_mm: float, kernel: Any = "manifold"
 ) -> StageReport:
@@ -213,22 +269,20 @@ def check_assembly(
     warnings: list[str] = []
     tested = 0
     max_depth = 0.0
-    for i, first in enumerate(parts):
-        for second in parts[i + 1 :]:
-            if min(aabb_overlap(first, second)) <= tolerance_mm:
-                continue
-            tested += 1
-            try:
-                found = penetration(shapes.get(first), shapes.get(second), tolerance_mm, shapes)
-            except Exception as error:  # never fail the check on one pair's geometry
-                warnings.append(
-                    f"collision.v1: parts '{first.name}' and '{second.name}' could not be "
-                    f"checked ({type(error).__name__}: {error})"
-                )
-                continue
-            if found is not None:
-                max_depth = max(max_depth, found.depth_mm)
-                failures.append(_failure(assembly, first, second, found))
+    for i, j in candidate_pairs(parts, tolerance_mm):
+        first, second = parts[i], parts[j]
+        tested += 1
+        try:
+            found = penetration(shapes.get(first), shapes.get(second), tolerance_mm, shapes)
+        except Exception as error:  # never fail the check on one pair's geometry
+            warnings.append(
+                f"collision.v1: parts '{first.name}' and '{second.name}' could not be "
+                f"checked ({type(error).__name__}: {error})"
+            )
+            continue
+        if found is not None:
+            max_depth = max(max_depth, found.depth_mm)
+            failures.append(_failure(assembly, first, second, found))
     measurements = {
         "pairs": len(parts) * (len(parts) - 1) // 2,
         "pairs_tested": tested,
