@@ -474,3 +474,12 @@ def test_a_custom_function_test_is_run_and_described_in_the_prompt() -> None:
         assert result.verdict.stages == ["format", "position", "physics"]
     finally:
         p2c.function_tests.unregister("test.stands_still.v1")
+
+
+def test_the_offline_planner_answers_with_the_template_adapted_to_the_users_scene() -> None:
+    scene = Path(__file__).parent.parent / "configs" / "scenes" / "lab-drawer.toml"
+    result = p2c.Pipeline(scene=scene, strategy="none").run("hammer")
+    assert result.ok, result.verdict  # its objects are the scene's, not the default scene's
+    names = {obj.name for obj in p2c.load_scene(scene).objects}
+    assert {part.available_obj for part in result.plan} <= names
+    assert "format.unknown_object" not in result.verdict.codes

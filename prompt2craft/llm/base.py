@@ -21,6 +21,9 @@ class LLMRequest(BaseModel):
         attempt: 0 for the first attempt, 1.. for re-prompts (part of any cache key).
         sample: Index of the independent chain (best-of-N) this request belongs to, 0..N-1
             (part of any cache key).
+        template: The category's template plan as the prompt shows it (paper JSON; adapted to
+            the scene when it lacks the template's objects); offline planners answer with it,
+            real LLMs read it in the prompt text.
         seed: Sampling seed, forwarded where the provider supports it.
     """
 
@@ -32,6 +35,7 @@ class LLMRequest(BaseModel):
     attempt: int = 0
     sample: int = 0
     seed: int | None = None
+    template: str | None = None
 
     @property
     def sampling_seed(self) -> int | None:

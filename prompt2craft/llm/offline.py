@@ -155,10 +155,11 @@ class TemplatePlanner:
             category = get_category(request.category)
         except UnknownComponentError as error:
             raise LLMError(f"the offline planner cannot plan this category: {error}") from None
+        template = _shown_template(request) or category.template
         if self.temperature == 0:
-            return Variation(category.template_json())
+            return Variation(template.to_json(indent=2))
         rng = _request_rng(request, category.name)
-        return _vary(category.template, rng, self.temperature)
+        return _vary(template, rng, self.temperature)
 
     def complete(self, request: LLMRequest) -> LLMResponse:
         """Answer with the template of ``request.category`` or a seeded variation of it.
@@ -580,6 +581,16 @@ class ReplayBackend:
     async def acomplete(self, request: LLMRequest) -> LLMResponse:
         """``complete`` for async callers."""
         return self.complete(request)
+
+
+def _shown_template(request: LLMRequest) -> Any:
+    """The template the request's prompt shows (adapted to the user's scene), if it carries one."""
+    if request.template is None:
+        return None
+    from prompt2craft.plan.parse import parse_plan
+
+    parsed = parse_plan(request.template, validators=())
+    return parsed.plan if parsed.ok else None
 
 
 def _answer(item: Any, where: str) -> tuple[str, str]:
