@@ -20,6 +20,7 @@ if TYPE_CHECKING:  # the CLI imports the library lazily, inside each subcommand
 
 PROG = "prompt2craft"
 SCENE_HELP = "scene file (.toml or .json); the default scene if omitted"
+OUT_HELP = "write to FILE instead of stdout (an existing file is replaced, its folder must exist)"
 
 EXIT_OK = 0
 """The command succeeded (``validate``/``generate``: the craft passed every stage run)."""
@@ -84,30 +85,70 @@ def _get_category(name: str) -> Category:
 
 
 def _read_input(path: str) -> bytes:
+    """A plan or answer file, read within ``MAX_PLAN_FILE_BYTES`` (FIFOs and devices refused)."""
+    from prompt2craft.files import MAX_PLAN_FILE_BYTES, read_bounded
+
     try:
-        return Path(path).read_bytes()
-    except OSError as error:
-        reason = error.strerror or str(error)
+        return read_bounded(path, MAX_PLAN_FILE_BYTES, "plan or answer file")
+    except ConfigurationError as error:
         raise ConfigurationError(
-            f"cannot read {path!r}: {reason}. Give the path of a plan JSON file or a saved LLM "
-            f"answer, e.g. examples/responses/hammer.md (write a template with "
+            f"{error}. A plan JSON file or a saved LLM answer is expected, e.g. "
+            f"examples/responses/hammer.md (write a template with "
             f"'{PROG} template hammer > hammer.json')."
         ) from None
 
 
 def _write_output(text: str, path: str | None) -> None:
+    """Print ``text``, or write it to ``path`` atomically (see ``files.write_atomic``)."""
     if path is None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
         return
+    from prompt2craft.files import write_text_atomic
+
     try:
-        Path(path).write_text(text if text.endswith("\n") else text + "\n", encoding="utf-8")
-    except OSError as error:
-        reason = error.strerror or str(error)
+        write_text_atomic(path, text if text.endswith("\n") else text + "\n")
+    except ConfigurationError as error:
         raise ConfigurationError(
-            f"cannot write {path!r}: {reason}. Choose a writable path for --out, or leave it "
-            f"out to print to stdout."
+            f"{error}. Choose a writable path for --out, or leave it out to print to stdout."
         ) from None
     print(f"wrote {path}", file=sys.stderr)
+
+
+def _seed(value: str) -> int:
+    """``--seed``: a whole number >= 0."""
+    try:
+        seed = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {value!r}") from None
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {value}")
+    return seed
+
+
+def _positive(value: str) -> int:
+    """A whole number >= 1 (``--samples``)."""
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value!r}") from None
+    if number < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
+    return number
+
+
+def _pixels(value: str) -> int:
+    """``--width`` / ``--height``: 1 to ``MAX_RENDER_SIDE_PX`` pixels."""
+    from prompt2craft.physics.render import MAX_RENDER_SIDE_PX
+
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number of pixels, got {value!r}"
+        ) from None
+    if not 1 <= number <= MAX_RENDER_SIDE_PX:
+        raise argparse.ArgumentTypeError(f"must be 1 to {MAX_RENDER_SIDE_PX} pixels, got {value}")
+    return number
 
 
 # ----------------------------------------------------------------------------------------- validate
@@ -216,17 +257,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     """``prompt2craft render``: validate, place and draw the craft to a PNG (offscreen)."""
-    from prompt2craft.physics.render import render_png
+    from prompt2craft.files import write_atomic
+    from prompt2craft.physics.render import check_png_target, check_render_size, render_png
 
+    out = Path(args.out)
+    check_render_size(args.width, args.height)  # before any work: a bad --out or size fails fast
+    check_png_target(out)
     verdict = _judge_file(args)
     if verdict.assembly is None:
         print(_verdict_text(verdict, args.file))
         print(f"nothing rendered: {args.file} could not be placed", file=sys.stderr)
         return EXIT_INVALID
     png = render_png(verdict.assembly, width=args.width, height=args.height, camera=args.camera)
-    from prompt2craft.files import write_atomic
-
-    write_atomic({Path(args.out): png})
+    write_atomic({out: png})
     print(f"wrote {args.out}" + ("" if verdict.ok else " (the craft has failures: see validate)"))
     return EXIT_OK if verdict.ok else EXIT_INVALID
 
@@ -324,7 +367,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     category = _get_category(args.category)  # unknown names fail first, with "did you mean"
     function = _function_name(args.function)
-    check_folder(Path(args.out))  # before any LLM call
+    try:
+        check_folder(Path(args.out))  # before any LLM call
+    except OSError as error:  # e.g. a name too long
+        raise ConfigurationError(
+            f"cannot save into {args.out}: {error.strerror or error}; choose another --out"
+        ) from None
     pipe = _pipeline(args)
     image = Path(args.image) if args.image else None
     if not args.quiet:
@@ -354,21 +402,31 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """``prompt2craft export``: validate a plan or answer, then write its assembly to a file."""
-    from prompt2craft.geometry.export import export_assembly
+    from prompt2craft.files import check_target
+    from prompt2craft.geometry.export import export_assembly, export_format
 
+    out = Path(args.out)
+    check_target(out)  # before any work: a bad --out fails fast
+    fmt = export_format(out, args.format, mjcf=True)
+    if fmt == "mjcf" and args.units is not None:
+        raise ConfigurationError(
+            "--units does not apply to MJCF (.xml): the MuJoCo model has its own units"
+        )
+    if fmt == "obj":
+        check_target(out.with_suffix(".mtl"))
     verdict = _judge_file(args)
     text = _verdict_text(verdict, args.file)
     print(text, file=sys.stderr if verdict.assembly is not None else sys.stdout)
     if verdict.assembly is None:
         print(f"nothing exported: {args.file} could not be placed", file=sys.stderr)
         return EXIT_INVALID
-    if (args.format or Path(args.out).suffix.lstrip(".")).lower() in ("xml", "mjcf"):
+    if fmt == "mjcf":
         from prompt2craft.files import write_text_atomic
         from prompt2craft.physics.model import build_model
 
-        path = write_text_atomic(args.out, build_model(verdict.assembly).to_xml())
+        path = write_text_atomic(out, build_model(verdict.assembly).to_xml())
     else:
-        path = export_assembly(verdict.assembly, args.out, format=args.format, units=args.units)
+        path = export_assembly(verdict.assembly, out, format=fmt, units=args.units)
     print(f"wrote {path}" + ("" if verdict.ok else " (the craft has failures, see above)"))
     return EXIT_OK if verdict.ok else EXIT_INVALID
 
@@ -526,10 +584,12 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument(
         "--strategy", help="none, resample (default), feedback-presim, feedback or registered"
     )
-    generate.add_argument("--samples", type=int, help="independent chains, best of N (default 1)")
+    generate.add_argument(
+        "--samples", type=_positive, help="independent chains, best of N (default 1)"
+    )
     generate.add_argument("--config", metavar="FILE", help="pipeline config (TOML); flags win")
     generate.add_argument("--cache", metavar="DIR", help="cache LLM answers in DIR")
-    generate.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    generate.add_argument("--seed", type=_seed, default=0, help="run seed, >= 0 (default 0)")
     generate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     generate.add_argument("--out", metavar="DIR", required=True, help="folder for the results")
     generate.add_argument("--json", action="store_true", help="print one JSON object")
@@ -553,7 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="TEST",
         help="also run this physics function test (hit, support, rolling, or a registered one)",
     )
-    validate.add_argument("--seed", type=int, default=0, help="seed of the function test")
+    validate.add_argument("--seed", type=_seed, default=0, help="seed of the function test (>= 0)")
     validate.set_defaults(handler=cmd_validate)
 
     simulate = commands.add_parser(
@@ -567,7 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     simulate.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
     simulate.add_argument("--function", metavar="TEST", required=True, help="function test name")
-    simulate.add_argument("--seed", type=int, default=0, help="seed of the function test")
+    simulate.add_argument("--seed", type=_seed, default=0, help="seed of the function test (>= 0)")
     simulate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     simulate.add_argument("--json", action="store_true", help="print one JSON object")
     simulate.set_defaults(handler=cmd_validate, show_measurements=True)
@@ -582,10 +642,19 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     render.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
-    render.add_argument("--out", metavar="FILE", required=True, help="PNG file to write")
+    render.add_argument(
+        "--out",
+        metavar="FILE",
+        required=True,
+        help="PNG file to write (.png; an existing file is replaced, its folder must exist)",
+    )
     render.add_argument("--camera", default="iso", choices=("iso", "front", "side", "top"))
-    render.add_argument("--width", type=int, default=640, help="pixels")
-    render.add_argument("--height", type=int, default=480, help="pixels")
+    render.add_argument(
+        "--width", type=_pixels, default=640, help="pixels (default 640, at most 4096)"
+    )
+    render.add_argument(
+        "--height", type=_pixels, default=480, help="pixels (default 480, at most 4096)"
+    )
     render.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     render.set_defaults(handler=cmd_render)
 
@@ -600,7 +669,15 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     export.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
-    export.add_argument("--out", metavar="FILE", required=True, help="file to write, e.g. bus.glb")
+    export.add_argument(
+        "--out",
+        metavar="FILE",
+        required=True,
+        help=(
+            "file to write, e.g. bus.glb (an existing file is replaced, its folder must exist; "
+            "the suffix must agree with --format)"
+        ),
+    )
     export.add_argument("--format", choices=("glb", "gltf", "stl", "obj", "json", "mjcf"))
     export.add_argument("--units", choices=("mm", "m"), help="override the format's own units")
     export.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
@@ -622,7 +699,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Print a category's template plan as the paper's JSON (a list of parts).",
     )
     template.add_argument("category", metavar="CATEGORY", help="category name, e.g. hammer")
-    template.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    template.add_argument("--out", metavar="FILE", help=OUT_HELP)
     template.set_defaults(handler=cmd_template)
 
     scene = commands.add_parser(
@@ -641,7 +718,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="print the JSON Schema of the plan format",
         description="Print the JSON Schema of the plan format (what the LLM must output).",
     )
-    schema.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    schema.add_argument("--out", metavar="FILE", help=OUT_HELP)
     schema.set_defaults(handler=cmd_schema)
 
     prompt = commands.add_parser(
@@ -686,6 +763,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `prompt2craft schema | head`: the reader left, not an error
         _silence_stdout()
         return EXIT_OK
+    except OSError as error:  # a path the library did not classify (a name too long, …)
+        if args.debug:
+            import traceback
+
+            traceback.print_exc()
+        where = f" {error.filename}" if error.filename else ""
+        print(
+            f"{PROG} {args.command}: error: cannot use{where}: {error.strerror or error}",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
         return 130

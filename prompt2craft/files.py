@@ -1,13 +1,47 @@
-"""Writing output files safely: atomically (temporary file + rename), never through a symlink."""
+"""Reading input files within a size limit, and writing output files safely.
+
+Inputs (plans, answers, scenes, images, configs) are read by ``read_bounded``: opened without
+blocking, checked on the open descriptor (a regular file, at most the limit) before a byte is
+read, so a FIFO, a device such as ``/dev/zero`` or a huge file is refused at once.
+
+Outputs are written by ``write_atomic``: one policy for every command and ``CraftResult.save``
+(see ``docs/files-and-limits.md``). A file is written under a temporary name in its own folder
+and renamed into place, so a failure leaves an existing file as it was; an existing regular file
+is replaced (overwriting is allowed); a symbolic link, a folder, a FIFO or another special file
+as the target is refused, never followed or written into; a missing folder is never created.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import stat
 import uuid
 from pathlib import Path
 
-from prompt2craft.errors import ConfigurationError
+from prompt2craft.errors import ConfigurationError, Prompt2CraftError
+
+MiB = 1024 * 1024
+
+MAX_PLAN_FILE_BYTES = 16 * MiB
+"""Largest plan or LLM answer file the command line reads (``validate``, ``simulate``, …).
+
+The format stage reads at most ``ParseLimits.max_bytes`` of it (``format.too_large``); this
+bound only keeps a huge file from being read into memory first."""
+
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _kind(mode: int) -> str:
+    """What a non-regular file is, in words."""
+    return next((what for test, what in _KINDS if test(mode)), "not a regular file")
 
 
 def check_target(target: Path) -> None:
@@ -16,59 +50,91 @@ def check_target(target: Path) -> None:
     Raises:
         ConfigurationError: what is wrong with the path and how to fix it.
     """
+    target = Path(target)
     folder = target.parent
-    if target.is_symlink():
-        raise ConfigurationError(
-            f"cannot write {target}: it is a symbolic link, and files are never written through "
-            f"one; remove the link or choose another path"
-        )
-    if target.is_dir():
-        raise ConfigurationError(
-            f"{target} is a folder; give a file name inside it, such as {target / 'craft.glb'}"
-        )
-    if target.exists() and not target.is_file():
-        raise ConfigurationError(
-            f"cannot write {target}: it is a special file (a FIFO, socket or device), not a "
-            f"regular file; choose another path"
-        )
+    try:
+        info = os.lstat(target)
+    except (FileNotFoundError, NotADirectoryError):  # the folder checks below say why
+        info = None
+    except OSError as error:  # e.g. a name too long
+        raise ConfigurationError(f"cannot write {target}: {error.strerror or error}") from None
+    if info is not None:
+        if stat.S_ISLNK(info.st_mode):
+            raise ConfigurationError(
+                f"cannot write {target}: it is a symbolic link, and files are never written "
+                f"through one; remove the link or choose another path"
+            )
+        if stat.S_ISDIR(info.st_mode):
+            example = target / ("output" + (target.suffix or ".png"))
+            raise ConfigurationError(
+                f"cannot write {target}: it is a folder; give a file name inside it, such as "
+                f"{example}"
+            )
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigurationError(
+                f"cannot write {target}: it is {_kind(info.st_mode)}, not a regular file; "
+                f"choose another path"
+            )
     if not folder.exists():
         raise ConfigurationError(
             f"cannot write {target}: the folder {folder} does not exist; create it first "
-            f"(mkdir -p {folder}) or choose another path"
+            f"(mkdir -p {folder}) or choose another path (folders are never created silently)"
         )
     if not folder.is_dir():
         raise ConfigurationError(f"cannot write {target}: {folder} is a file, not a folder")
 
 
+def _write_all(descriptor: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        written = os.write(descriptor, view[: 1 << 24])
+        if written <= 0:  # pragma: no cover - os.write raises rather than return 0 on a file
+            raise OSError(errno.EIO, "short write")
+        view = view[written:]
+
+
 def write_atomic(files: dict[Path, bytes]) -> None:
     """Write every file under a temporary name in its folder, then rename them into place.
 
-    An existing file is replaced (never written into), so a failure leaves it as it was.
+    An existing regular file is replaced (never written into), so a failure leaves it as it was.
+    A symlink, folder or special file as a target, or a missing folder, is refused before
+    anything is written (``check_target``); the rename replaces a link swapped in meanwhile
+    instead of following it.
 
     Raises:
         ConfigurationError: a target is not writable (see ``check_target``), or the write failed
             (permissions, a full disk); no temporary file is left behind.
     """
+    files = {Path(target): data for target, data in files.items()}
     for target in files:
         check_target(target)
     written: list[tuple[Path, Path]] = []
+    current = next(iter(files), Path("."))
     try:
         for target, data in files.items():
+            current = target
             temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}.tmp")
-            descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+            descriptor = os.open(temporary, flags, 0o666)
             written.append((temporary, target))
-            with os.fdopen(descriptor, "wb") as handle:
-                handle.write(data)
+            try:
+                _write_all(descriptor, data)
+            finally:
+                os.close(descriptor)
         for temporary, target in written:
+            current = target
             os.replace(temporary, target)
     except BaseException as error:
         for temporary, _ in written:
-            temporary.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):  # the folder vanished or became read-only
+                temporary.unlink(missing_ok=True)
         if isinstance(error, OSError):
-            target = next(iter(files))
+            if error.errno in (errno.ENOSPC, errno.EDQUOT):
+                hint = "free some space or choose another folder"
+            else:
+                hint = "choose a folder you can write to (check its permissions and free space)"
             raise ConfigurationError(
-                f"cannot write {target}: {error.strerror or error}; choose a folder you can "
-                "write to (check its permissions and free space)"
+                f"cannot write {current}: {error.strerror or error}; {hint}"
             ) from error
         raise
 
@@ -80,33 +146,65 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     return target
 
 
-def read_bounded(path: str | os.PathLike[str], limit_bytes: int, what: str = "file") -> bytes:
+def read_bounded(
+    path: str | os.PathLike[str],
+    limit_bytes: int,
+    what: str = "file",
+    *,
+    error: type[Prompt2CraftError] = ConfigurationError,
+) -> bytes:
     """Read a regular file of at most ``limit_bytes``, checking the size before reading.
 
+    The file is opened non-blocking and checked on its descriptor (``fstat``), so a FIFO, a
+    device such as ``/dev/zero`` or a folder is refused at once instead of blocking or filling
+    memory, and a file over the limit is refused before any byte is read. A symlink to a regular
+    file is read (inputs may be links).
+
+    Args:
+        path: The file.
+        limit_bytes: Largest size accepted.
+        what: What the file is, for messages (``"scene file"``).
+        error: The exception class raised (``SceneError``, ``ImageError``, …).
+
     Raises:
-        ConfigurationError: missing, not a regular file (a FIFO or device is refused without
-            blocking), or larger than the limit.
+        ConfigurationError (or ``error``): missing, unreadable, not a regular file, or larger
+            than the limit; the message names the file and the limit.
     """
     source = Path(path)
+    name = repr(str(source))
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
     try:
-        descriptor = os.open(source, os.O_RDONLY | os.O_NONBLOCK)
-    except OSError as error:
-        raise ConfigurationError(
-            f"cannot read {what} {str(source)!r}: {error.strerror or error}"
-        ) from None
-    with os.fdopen(descriptor, "rb") as handle:
-        info = os.fstat(handle.fileno())
+        descriptor = os.open(source, flags)
+    except FileNotFoundError:
+        raise error(f"cannot read {what} {name}: the file does not exist") from None
+    except IsADirectoryError:
+        raise error(f"cannot read {what} {name}: it is a folder; give the path of a file") from None
+    except OSError as problem:
+        raise error(f"cannot read {what} {name}: {problem.strerror or problem}") from None
+    try:
+        info = os.fstat(descriptor)
         if not stat.S_ISREG(info.st_mode):
-            raise ConfigurationError(
-                f"cannot read {what} {str(source)!r}: it is not a regular file (a folder, FIFO "
-                f"or device); give the path of a file"
+            raise error(
+                f"cannot read {what} {name}: it is {_kind(info.st_mode)}, not a regular file; "
+                f"give the path of a file"
             )
         if info.st_size > limit_bytes:
-            raise ConfigurationError(
-                f"{what} {str(source)!r} is {info.st_size:,} bytes, more than the limit of "
-                f"{limit_bytes:,} bytes"
+            raise error(
+                f"{what} {name} is {info.st_size:,} bytes, more than the limit of "
+                f"{limit_bytes:,} bytes ({limit_bytes / MiB:g} MiB); it was not read"
             )
-        data = handle.read(limit_bytes + 1)
-    if len(data) > limit_bytes:
-        raise ConfigurationError(f"{what} {str(source)!r} grew past {limit_bytes:,} bytes")
-    return data
+        chunks: list[bytes] = []
+        size = 0
+        while size <= limit_bytes:
+            chunk = os.read(descriptor, min(1 << 20, limit_bytes + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as problem:
+        raise error(f"cannot read {what} {name}: {problem.strerror or problem}") from None
+    finally:
+        os.close(descriptor)
+    if size > limit_bytes:
+        raise error(f"{what} {name} grew past the limit of {limit_bytes:,} bytes while read")
+    return b"".join(chunks)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 from prompt2craft.errors import ConfigurationError, ImageError
+from prompt2craft.files import read_bounded
 
 if TYPE_CHECKING:
     import numpy
@@ -31,6 +32,13 @@ ALLOWED = "PNG, JPEG or WebP"
 
 MAX_PIXELS = 100_000_000
 """Encoded images with more pixels are refused before they are decoded (decompression bombs)."""
+
+MAX_SIDE_PX = 32_768
+"""Encoded images wider or taller than this are refused before they are decoded: with
+``MAX_PIXELS`` it bounds both dimensions (a 1 x 100,000,000 PNG has few pixels but no use)."""
+
+MAX_IMAGE_FILE_BYTES = 50 * 1024 * 1024
+"""Largest image file (or bytes) read; a file's size is checked before it is read."""
 
 DEFAULT_MAX_SIDE_PX = 2048
 """Default limit on the longest side (pixels); larger images are downscaled."""
@@ -113,6 +121,12 @@ def encode_image(
     Exotic modes (CMYK, palette, 16-bit) are converted to 8-bit grey, RGB or RGBA only when an
     image is re-encoded; transparency is flattened onto white for JPEG.
 
+    Untrusted input is bounded before it is decoded: a file is read only if it is a regular file
+    of at most ``MAX_IMAGE_FILE_BYTES`` (a FIFO or device is refused without blocking), and the
+    size in the image's header must be at most ``MAX_SIDE_PX`` a side and ``MAX_PIXELS`` in all.
+    A JPEG to be downscaled is decoded at reduced scale (Pillow's ``draft``); every downscale
+    reduces by an integer factor first (``reducing_gap``), so memory stays near the decoded size.
+
     Args:
         image: A file path, the bytes of an image file, a ``PIL.Image.Image`` or a numpy array.
         max_side_px: Longest side allowed (pixels).
@@ -122,9 +136,10 @@ def encode_image(
         The encoded image with its size before and after.
 
     Raises:
-        ImageError: the input is missing, unreadable, empty, corrupt, not PNG/JPEG/WebP,
-            above ``MAX_PIXELS``, or cannot be made to fit ``max_bytes``; the message names
-            the file, says what it is and lists the allowed formats.
+        ImageError: the input is missing, unreadable, not a regular file, empty, larger than
+            ``MAX_IMAGE_FILE_BYTES``, corrupt, not PNG/JPEG/WebP, above ``MAX_SIDE_PX`` or
+            ``MAX_PIXELS``, or cannot be made to fit ``max_bytes``; the message names the file,
+            says what it is and lists the allowed formats.
         ConfigurationError: a limit is not a positive integer.
     """
     for name, value in (("max_side_px", max_side_px), ("max_bytes", max_bytes)):
@@ -145,11 +160,26 @@ def encode_image(
             "is not an image input; pass a file path, the file's bytes, a PIL image or a "
             "numpy array",
         )
+    if len(data) > MAX_IMAGE_FILE_BYTES:
+        raise _error(
+            source,
+            f"is {len(data):,} bytes, more than the limit of {MAX_IMAGE_FILE_BYTES:,} bytes "
+            f"({MAX_IMAGE_FILE_BYTES // (1024 * 1024)} MiB)",
+        )
     mime, what = _identify(data[:64])
     if mime is None:
         raise _error(source, f"is {what}")
-    decoded = _decode(data, mime, what, source)
-    if max(decoded.size) <= max_side_px and len(data) <= max_bytes:
+    header = _open(data, mime, what, source)  # the header only: sizes checked, nothing decoded
+    size = header.size
+    fits = max(size) <= max_side_px and len(data) <= max_bytes
+    if not fits and mime == "image/jpeg" and max(size) > max_side_px:
+        # JPEG decodes at 1/2, 1/4 or 1/8 scale: never materialise the full image.
+        ratio = max_side_px / max(size)
+        header.draft(
+            header.mode, (max(1, math.ceil(size[0] * ratio)), max(1, math.ceil(size[1] * ratio)))
+        )
+    decoded = _load(header, what, source)
+    if fits:
         return EncodedImage(
             data_url=_data_url(mime, data),
             mime=mime,
@@ -163,11 +193,10 @@ def encode_image(
     from PIL import ImageOps
 
     upright = ImageOps.exif_transpose(decoded)  # re-encoding drops EXIF: keep what a viewer shows
-    # Encoded size grows roughly with the pixel count: start near the byte budget.
-    start = min(1.0, 0.95 * math.sqrt(max_bytes / len(data)))
-    return _reencode(
-        upright, PIL_FORMATS[mime], source, max_side_px, max_bytes, decoded.size, start
-    )
+    # Encoded size grows roughly with the pixel count: start near the byte budget (a scale of
+    # the original size, so relative to a JPEG decoded at reduced scale it is larger).
+    start = min(1.0, 0.95 * math.sqrt(max_bytes / len(data))) * max(size) / max(decoded.size)
+    return _reencode(upright, PIL_FORMATS[mime], source, max_side_px, max_bytes, size, start)
 
 
 def _error(source: str, problem: str) -> ImageError:
@@ -175,16 +204,21 @@ def _error(source: str, problem: str) -> ImageError:
 
 
 def _read(path: Path) -> tuple[bytes, str]:
+    """The file's bytes, read within ``MAX_IMAGE_FILE_BYTES`` (FIFOs and devices refused)."""
     source = repr(str(path))
-    if path.is_dir():
-        raise _error(source, "is a directory, not an image file")
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
+        is_dir, missing = path.is_dir(), not path.exists() and not path.is_symlink()
+    except OSError:  # e.g. a name too long: read_bounded says why
+        is_dir = missing = False
+    if is_dir:
+        raise _error(source, "is a directory, not an image file")
+    if missing:
         hint = " (URLs are not fetched: download the image first)" if "://" in str(path) else ""
-        raise _error(source, f"cannot be read: the file does not exist{hint}") from None
-    except OSError as error:
-        raise _error(source, f"cannot be read: {error.strerror or error}") from None
+        raise _error(source, f"cannot be read: the file does not exist{hint}")
+    try:
+        data = read_bounded(path, MAX_IMAGE_FILE_BYTES, "image file", error=ImageError)
+    except ImageError as error:
+        raise ImageError(f"{error}; allowed image formats are {ALLOWED}") from None
     if not data:
         raise _error(source, "is empty (0 bytes)")
     return data, source
@@ -215,15 +249,16 @@ def _identify(head: bytes) -> tuple[str | None, str]:
     return None, f"not a recognised image format (it starts with bytes {head[:8].hex(' ')})"
 
 
-def _decode(data: bytes, mime: str, what: str, source: str) -> Image.Image:
-    """Decode fully (catches truncation), refusing more than ``MAX_PIXELS`` before decoding."""
+def _open(data: bytes, mime: str, what: str, source: str) -> Image.Image:
+    """Open the image (its header only), refusing more than ``MAX_SIDE_PX`` a side or more than
+    ``MAX_PIXELS`` in all before anything is decoded."""
     from PIL import Image
 
     try:
         with warnings.catch_warnings():
             # Pillow warns from ~89 MP and raises from ~179 MP; MAX_PIXELS decides here.
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            decoded = Image.open(io.BytesIO(data), formats=[PIL_FORMATS[mime]])
+            header = Image.open(io.BytesIO(data), formats=[PIL_FORMATS[mime]])
     except Image.DecompressionBombError as error:
         raise _error(
             source,
@@ -232,21 +267,39 @@ def _decode(data: bytes, mime: str, what: str, source: str) -> Image.Image:
         ) from None
     except Exception as error:  # untrusted data: any decoder failure means corrupt
         raise _corrupt(source, what, error) from None
-    pixels = decoded.width * decoded.height
+    _check_size(header.width, header.height, what, source)
+    return header
+
+
+def _check_size(width: int, height: int, what: str, source: str) -> None:
+    pixels = width * height
+    if min(width, height) < 1:
+        raise _error(source, f"is {what} of {width} x {height} pixels: it has no pixels")
+    if max(width, height) > MAX_SIDE_PX:
+        raise _error(
+            source,
+            f"is {what} of {width} x {height} pixels, wider or taller than the "
+            f"{MAX_SIDE_PX:,}-pixel limit on either side that guards against decompression bombs "
+            "and unusable aspect ratios; crop or downscale it before use",
+        )
     if pixels > MAX_PIXELS:
         raise _error(
             source,
-            f"is {what} of {decoded.width} x {decoded.height} pixels ({pixels / 1e6:.0f} "
+            f"is {what} of {width} x {height} pixels ({pixels / 1e6:.0f} "
             f"megapixels), above the {MAX_PIXELS / 1e6:g}-megapixel limit that guards against "
             "decompression bombs; downscale it before use",
         )
+
+
+def _load(image: Image.Image, what: str, source: str) -> Image.Image:
+    """Decode fully (catches truncated or corrupt data)."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            decoded.load()
+            image.load()
     except Exception as error:
         raise _corrupt(source, what, error) from None
-    return decoded
+    return image
 
 
 def _corrupt(source: str, what: str, error: Exception) -> ImageError:
@@ -286,11 +339,18 @@ def _reencode(
     from PIL import Image
 
     original_width, original_height = original_size or image.size
+    _check_size(image.width, image.height, "an image", source)
     image = _convert_mode(image, fmt)
     scale = min(start_scale, max_side_px / max(image.size))
     for _ in range(_MAX_ROUNDS):
         size = (max(1, round(image.width * scale)), max(1, round(image.height * scale)))
-        resized = image if size == image.size else image.resize(size, Image.Resampling.LANCZOS)
+        # reducing_gap: a cheap integer box reduction first, then Lanczos over the last factor
+        # of 3 at most, so an extreme downscale never builds huge filter tables.
+        resized = (
+            image
+            if size == image.size
+            else image.resize(size, Image.Resampling.LANCZOS, reducing_gap=3.0)
+        )
         buffer = io.BytesIO()
         resized.save(buffer, fmt, **({} if fmt == "PNG" else {"quality": _QUALITY}))
         data = buffer.getvalue()

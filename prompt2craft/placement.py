@@ -106,9 +106,23 @@ def place(
         the parts and the size of the disagreement.
 
     Raises:
+        TypeError: ``plan`` is not a ``CraftPlan`` (e.g. the answer's text: parse it first) or
+            ``scene`` is not a ``Scene``.
         ConfigurationError: the plan uses an object or orientation the scene does not have
             (run ``parse_plan(plan, scene)`` first).
     """
+    if not isinstance(plan, CraftPlan):
+        hint = (
+            "parse it first: parse_plan(answer, scene).plan"
+            if isinstance(plan, str | bytes | list | dict)
+            else "get one from parse_plan(answer, scene).plan"
+        )
+        raise TypeError(f"place() expects a CraftPlan, got {type(plan).__name__}; {hint}")
+    if scene is not None and not isinstance(scene, Scene):
+        raise TypeError(
+            f"place() expects a Scene (or None for the default scene), got "
+            f"{type(scene).__name__}; load a scene file with load_scene(path)"
+        )
     start = time.perf_counter()
     scene = scene or default_scene()
     settings = settings or PlacementSettings()

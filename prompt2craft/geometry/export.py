@@ -37,6 +37,18 @@ RGB = tuple[int, int, int]
 EXPORT_FORMATS: tuple[str, ...] = ("glb", "gltf", "stl", "obj", "json")
 """Formats ``export_assembly`` writes (the file suffix, lower case)."""
 
+SUFFIX_FORMATS: dict[str, str] = {
+    "glb": "glb",
+    "gltf": "gltf",
+    "stl": "stl",
+    "obj": "obj",
+    "json": "json",
+    "xml": "mjcf",
+    "mjcf": "mjcf",
+}
+"""File suffixes (lower case, no dot) that name a format; a file named so must be written in
+that format (``export_format``). ``mjcf`` is the MuJoCo model, written by the command line."""
+
 DEFAULT_UNITS: dict[str, Units] = {"glb": "m", "gltf": "m", "obj": "m", "stl": "mm", "json": "mm"}
 """Units used when ``units`` is not given, per format."""
 
@@ -142,11 +154,13 @@ def export_assembly(
         The path written.
 
     Raises:
-        ConfigurationError: Unknown or missing format, bad units, an assembly without parts, or a
-            path that cannot be written.
+        ConfigurationError: Unknown or missing format, a suffix that names another format
+            (``a.stl`` with ``format="glb"``), bad units, an assembly without parts, or a path
+            that cannot be written (a folder, a symlink, a special file, a missing folder: see
+            ``files.write_atomic``; an existing regular file is replaced).
     """
     target = Path(path)
-    fmt = _check_format(format if format is not None else target.suffix, path=target)
+    fmt = export_format(target, format)
     chosen = _check_units(fmt, units)
     if len(assembly) == 0:
         raise ConfigurationError("the assembly has no parts; there is nothing to export")
@@ -210,6 +224,48 @@ def load_exported(
         order = list(scene.geometry)
     rank = {name: index for index, name in enumerate(order)}
     return dict(sorted(meshes.items(), key=lambda item: rank.get(item[0], len(rank))))
+
+
+def export_format(
+    path: str | PathLike[str], format: str | None = None, *, mjcf: bool = False
+) -> str:
+    """The format a file is written in: ``format``, else the one its suffix names.
+
+    Args:
+        path: The file to write.
+        format: The format asked for, or None to take it from the suffix.
+        mjcf: Also accept ``mjcf`` (suffix ``.xml``), the MuJoCo model the command line writes.
+
+    Returns:
+        One of ``EXPORT_FORMATS`` (or ``"mjcf"``).
+
+    Raises:
+        ConfigurationError: an unknown or missing format, or a suffix that names a different
+            format than ``format`` (``a.stl`` with ``format="glb"`` would put GLB bytes in a
+            file every tool reads as STL). A suffix that names no format is allowed with
+            ``format``.
+    """
+    target = Path(path)
+    suffix = target.suffix.lower().lstrip(".")
+    allowed = (*EXPORT_FORMATS, "mjcf") if mjcf else EXPORT_FORMATS
+    if format is None:
+        named = SUFFIX_FORMATS.get(suffix, suffix)
+        if named in allowed:
+            return named
+        return _check_format(target.suffix, path=target)  # raises: names the allowed formats
+    fmt = str(format).lower().lstrip(".")
+    fmt = SUFFIX_FORMATS.get(fmt, fmt) if mjcf else fmt
+    if fmt not in allowed:
+        _check_format(str(format), path=target)  # raises
+        raise ConfigurationError(f"unknown export format {format!r}")  # pragma: no cover
+    says = SUFFIX_FORMATS.get(suffix)
+    if says is not None and says != fmt:
+        proper = target.with_suffix("." + ("xml" if fmt == "mjcf" else fmt))
+        raise ConfigurationError(
+            f"cannot write {target} as {fmt.upper()}: its suffix {target.suffix!r} says "
+            f"{says.upper()}; name it {proper}, or leave out the format to write {says.upper()}"
+        )
+    return fmt
 
 
 def _check_format(value: str, *, path: Path | None = None) -> str:

@@ -671,7 +671,11 @@ def _read_bounded(path: Path) -> str:
 
 
 def _read_answers(path: Path) -> list[tuple[str, str]]:
-    if path.is_dir():
+    try:
+        is_dir = path.is_dir()
+    except OSError:  # e.g. a name too long: _read_bounded says why
+        is_dir = False
+    if is_dir:
         try:
             files = sorted(p for p in path.iterdir() if p.suffix in ANSWER_SUFFIXES)
         except OSError as error:

@@ -23,7 +23,24 @@ if TYPE_CHECKING:
 
     from prompt2craft.physics.model import CraftModel
 
-__all__ = ["PACKAGES", "RenderError", "configure_gl", "render_png"]
+__all__ = [
+    "MAX_RENDER_PIXELS",
+    "MAX_RENDER_SIDE_PX",
+    "PACKAGES",
+    "RenderError",
+    "check_png_target",
+    "check_render_size",
+    "configure_gl",
+    "render_png",
+]
+
+MAX_RENDER_SIDE_PX = 4096
+"""Widest and tallest render (pixels)."""
+
+MAX_RENDER_PIXELS = 16_000_000
+"""Most pixels in one render (16 Mpx, e.g. 4096 x 3906): a render's memory grows with its
+pixels (measured: 2048 x 2048 peaks near 0.55 GB, 4096 x 4096 near 1.4 GB, 8192 x 8192 near
+4.7 GB), so a size over the cap is refused before anything is allocated."""
 
 
 class RenderError(Prompt2CraftError, RuntimeError):
@@ -41,6 +58,50 @@ def _render_error(what: str, error: BaseException) -> RenderError:
         "before mujoco is first imported: a process whose own code imported mujoco first "
         "cannot switch backends."
     )
+
+
+def check_render_size(width: Any, height: Any) -> None:
+    """Refuse a render size that is not 1..``MAX_RENDER_SIDE_PX`` a side and at most
+    ``MAX_RENDER_PIXELS`` in all.
+
+    Raises:
+        ConfigurationError: which limit, and the size asked for.
+    """
+    for name, value in (("width", width), ("height", height)):
+        if not (
+            isinstance(value, int)
+            and not isinstance(value, bool)
+            and 1 <= value <= MAX_RENDER_SIDE_PX
+        ):
+            raise ConfigurationError(
+                f"render {name} must be 1..{MAX_RENDER_SIDE_PX} pixels, got {value!r}"
+            )
+    if width * height > MAX_RENDER_PIXELS:
+        raise ConfigurationError(
+            f"a {width} x {height} render has {width * height:,} pixels, more than the limit of "
+            f"{MAX_RENDER_PIXELS:,} (16 Mpx) that bounds a render's memory (about "
+            f"{width * height * 85 / 1e9:.1f} GB at this size); choose a smaller size"
+        )
+
+
+def check_png_target(path: str | Path) -> Path:
+    """Refuse a render target whose suffix is not ``.png`` (renders are PNG data), or that
+    ``files.check_target`` refuses (a folder, a symlink, a special file, a missing folder).
+
+    Raises:
+        ConfigurationError: what is wrong and how to fix it.
+    """
+    from prompt2craft.files import check_target
+
+    target = Path(path)
+    if target.suffix.lower() != ".png":
+        suggestion = target.with_suffix(".png") if target.name else Path("render.png")
+        raise ConfigurationError(
+            f"cannot write {target}: renders are PNG images, so the file name must end in .png "
+            f"(got {target.suffix or 'no suffix'!r}); use e.g. {suggestion}"
+        )
+    check_target(target)
+    return target
 
 
 def _import_mujoco() -> Any:
@@ -63,7 +124,8 @@ def render_png(
 
     Args:
         craft: A built ``CraftModel``, or an assembly (built with the default settings).
-        path: Also write the PNG there (parent folders are created).
+        path: Also write the PNG there (a ``.png`` name; parent folders are created, an
+            existing file is replaced atomically, a symlink or special file is refused).
         width: Image width (pixels).
         height: Image height (pixels).
         camera: A camera name of the model (``iso``, ``front``, ``side``, ``top``, or one added
@@ -74,12 +136,24 @@ def render_png(
         The PNG file's bytes.
 
     Raises:
-        ConfigurationError: a bad size or an unknown camera (the message lists the cameras).
+        ConfigurationError: a bad size (over ``MAX_RENDER_SIDE_PX`` a side or
+            ``MAX_RENDER_PIXELS`` in all), an unknown camera (the message lists the cameras), or
+            a ``path`` that cannot be written.
         RenderError: no OpenGL backend could render (see the module docstring).
     """
-    for name, value in (("width", width), ("height", height)):
-        if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 8192):
-            raise ConfigurationError(f"render_png {name} must be 1..8192 pixels, got {value!r}")
+    check_render_size(width, height)
+    target = None if path is None else Path(path)
+    if target is not None:
+        if target.suffix.lower() != ".png":
+            check_png_target(target)  # raises: the suffix is wrong
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)  # documented: the API creates it
+        except OSError as error:
+            raise ConfigurationError(
+                f"cannot write {target}: cannot create its folder {target.parent} "
+                f"({error.strerror or error})"
+            ) from None
+        check_png_target(target)
     mj = _import_mujoco()
     from PIL import Image
 
@@ -119,8 +193,8 @@ def render_png(
     buffer = io.BytesIO()
     Image.fromarray(pixels).save(buffer, format="PNG")
     png = buffer.getvalue()
-    if path is not None:
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes(png)
+    if target is not None:
+        from prompt2craft.files import write_atomic
+
+        write_atomic({target: png})
     return png

@@ -122,9 +122,20 @@ def run_function_test(
         exception.
 
     Raises:
+        TypeError: ``assembly`` is not an ``Assembly`` (e.g. a ``CraftPlan``: place it first).
         UnknownComponentError: no test of that name.
         ConfigurationError: a bad spec, or a test that returns something other than an outcome.
     """
+    if not isinstance(assembly, Assembly):
+        hint = (
+            "place the plan first: check_position(plan).assembly (or place(plan).assembly)"
+            if type(assembly).__name__ == "CraftPlan"
+            else "get one from check_position(plan).assembly"
+        )
+        raise TypeError(
+            f"run_function_test() expects an Assembly (a posed craft), got "
+            f"{type(assembly).__name__}; {hint}"
+        )
     from prompt2craft.physics.model import CraftModelError, build_model
 
     runner, name = fresh_test(test)
