@@ -19,6 +19,9 @@ if TYPE_CHECKING:
     from prompt2craft.scene import CuboidObject, CylinderObject, Scene
 
 FUNCTIONS = ("hit", "support", "rolling")
+
+MAX_CATEGORY_FILE_BYTES = 4 * 1024 * 1024
+"""The largest category file read (bytes), checked before reading."""
 """The paper's target functions; a user category may name any registered function test."""
 
 
@@ -199,10 +202,12 @@ def load_category(path: str | Path) -> Category:
     Raises:
         CategoryError: naming the file and each problem.
     """
+    from prompt2craft.files import read_bounded
+
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
+        text = read_bounded(path, MAX_CATEGORY_FILE_BYTES, "category file").decode("utf-8")
+    except (ConfigurationError, UnicodeDecodeError) as error:
         raise CategoryError(f"cannot read category file {str(path)!r}: {error}") from None
     return parse_category(text, source=str(path))
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from prompt2craft.category import Category, adapt_template, get_category
 from prompt2craft.errors import ConfigurationError
+from prompt2craft.files import read_bounded
 from prompt2craft.image import DEFAULT_MAX_SIDE_PX, EncodedImage, ImageInput, encode_image
 from prompt2craft.llm.base import LLMRequest
 from prompt2craft.registry import function_tests
@@ -59,6 +60,9 @@ GENERIC_FUNCTION_DESCRIPTION = (
 A registered test describes itself (``FunctionTest.describe()``: the ``description`` of hit,
 support and rolling, a plain function's docstring), so a test registered in a notebook is
 described to the LLM too."""
+
+MAX_TEMPLATE_FILE_BYTES = 1024 * 1024
+"""The largest prompt template file read (bytes), checked before reading."""
 
 _TEMPLATE_FILES = {name: f"{name}.txt" for name in PLACEHOLDERS}
 
@@ -115,10 +119,11 @@ class PromptTemplates:
         texts = {}
         for name, filename in _TEMPLATE_FILES.items():
             file = folder / filename
-            if file.is_file():
+            if file.exists() or file.is_symlink():  # a FIFO or a device is refused, not skipped
                 try:
-                    texts[name] = file.read_text("utf-8").rstrip("\n")
-                except (OSError, UnicodeDecodeError) as error:
+                    data = read_bounded(file, MAX_TEMPLATE_FILE_BYTES, "prompt template")
+                    texts[name] = data.decode("utf-8").rstrip("\n")
+                except (ConfigurationError, UnicodeDecodeError) as error:
                     raise ConfigurationError(
                         f"cannot read prompt template {str(file)!r}: {error}"
                     ) from None

@@ -775,3 +775,24 @@ def test_the_before_stop_smoke_list(capsys: pytest.CaptureFixture[str], tmp_path
     ]:
         code, _, err = run(capsys, *args)
         assert code == expected and "Traceback" not in err, (args, err)
+
+
+def test_category_files_prompt_folders_and_replay_folders_are_read_safely(tmp_path: Path) -> None:
+    import os
+
+    import prompt2craft as p2c
+    from prompt2craft.errors import CategoryError, ConfigurationError
+
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    with pytest.raises(CategoryError, match="not a regular file|FIFO"):
+        p2c.load_category(fifo)
+    prompts = tmp_path / "prompts"
+    prompts.mkdir()
+    os.mkfifo(prompts / "initial.txt")
+    with pytest.raises(ConfigurationError, match="FIFO|not a regular file"):
+        p2c.PromptTemplates.from_dir(prompts)
+    empty = tmp_path / "answers"
+    empty.mkdir()
+    with pytest.raises(ConfigurationError, match="no recorded answers"):
+        p2c.get_backend("replay", path=str(empty))

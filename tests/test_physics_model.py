@@ -193,7 +193,7 @@ def test_xml_round_trip(tmp_path: Path) -> None:
     assert np.allclose(loaded.geom_pos, model.geom_pos, atol=1e-5)
     assert np.allclose(loaded.body_mass, model.body_mass, rtol=1e-5)
     assert loaded.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET
-    path = export_mjcf(assembly_of("table"), tmp_path / "out" / "table.xml")
+    path = export_mjcf(assembly_of("table"), tmp_path / "table.xml")
     from_file = mujoco.MjModel.from_xml_path(str(path))
     assert from_file.nbody == 2 and from_file.ngeom == model_of("table").model.ngeom
 

@@ -57,7 +57,7 @@ def _pixels(png: bytes) -> object:
 
 
 def test_render_a_template(gl: None, tmp_path: Path) -> None:
-    target = tmp_path / "renders" / "bus.png"
+    target = tmp_path / "bus.png"
     png = render_png(craft_of("bus"), target, width=320, height=240)
     assert png.startswith(PNG_MAGIC)
     assert target.read_bytes() == png

@@ -536,6 +536,11 @@ class ReplayBackend:
             self.path = str(path)
             self._answers = _read_answers(Path(self.path))
             self.responses = [text for text, _ in self._answers]
+            if not self._answers:
+                raise ConfigurationError(
+                    f"no recorded answers in {self.path!r}: give a JSON list of answers, a .txt "
+                    f"or .md file, or a folder of them"
+                )
         self.cycle = bool(cycle)
         self.by_attempt = bool(by_attempt)
         self.calls = 0

@@ -485,12 +485,12 @@ def _add_part(
 def export_mjcf(
     assembly: Assembly, path: str | Path, settings: PhysicsSettings | None = None
 ) -> Path:
-    """Write the MJCF of an assembly's model to ``path`` (parent folders are created).
+    """Write the MJCF of an assembly's model to ``path``, atomically (its folder must exist; a
+    symbolic link or special file is refused).
 
     Returns:
         The path written. ``mujoco.MjModel.from_xml_path(str(path))`` loads it on its own.
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(build_model(assembly, settings).to_xml(), encoding="utf-8")
-    return target
+    from prompt2craft.files import write_text_atomic
+
+    return write_text_atomic(path, build_model(assembly, settings).to_xml())

@@ -146,14 +146,7 @@ def render_png(
     if target is not None:
         if target.suffix.lower() != ".png":
             check_png_target(target)  # raises: the suffix is wrong
-        try:
-            target.parent.mkdir(parents=True, exist_ok=True)  # documented: the API creates it
-        except OSError as error:
-            raise ConfigurationError(
-                f"cannot write {target}: cannot create its folder {target.parent} "
-                f"({error.strerror or error})"
-            ) from None
-        check_png_target(target)
+        check_png_target(target)  # the folder must exist: nothing is created silently
     mj = _import_mujoco()
     from PIL import Image
 
