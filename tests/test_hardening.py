@@ -785,12 +785,12 @@ def test_category_files_prompt_folders_and_replay_folders_are_read_safely(tmp_pa
 
     fifo = tmp_path / "fifo.json"
     os.mkfifo(fifo)
-    with pytest.raises(CategoryError, match="not a regular file|FIFO"):
+    with pytest.raises(CategoryError, match=r"not a regular file|FIFO"):
         p2c.load_category(fifo)
     prompts = tmp_path / "prompts"
     prompts.mkdir()
     os.mkfifo(prompts / "initial.txt")
-    with pytest.raises(ConfigurationError, match="FIFO|not a regular file"):
+    with pytest.raises(ConfigurationError, match=r"FIFO|not a regular file"):
         p2c.PromptTemplates.from_dir(prompts)
     empty = tmp_path / "answers"
     empty.mkdir()
