@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -44,14 +45,13 @@ def test_the_check_sees_a_heavy_import() -> None:
     assert "scipy" in heavy_modules_after("import scipy")
 
 
-def test_readme_python_example_runs(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The README's Python block runs as written (from the repository root)."""
+def test_readme_python_example_runs(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The README's Python block runs as written, from any folder."""
     import re
-    from pathlib import Path
 
     repo = Path(__file__).resolve().parents[1]
     readme = (repo / "README.md").read_text(encoding="utf-8")
     block = re.search(r"```python\n(.*?)```", readme, re.DOTALL)
     assert block, "README.md has no python block"
-    monkeypatch.chdir(repo)
+    monkeypatch.chdir(tmp_path)
     exec(compile(block.group(1), "README.md", "exec"), {})
