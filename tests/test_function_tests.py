@@ -132,8 +132,11 @@ def test_hammer_whose_head_is_covered_misses_the_peg() -> None:
     assert report.failures[0].details["first_contact"] == "Handle_1"
 
 
-def test_loose_hammer_head_separates() -> None:
+def test_loose_hammer_handle_falls_out_of_the_head() -> None:
+    """Flagged as the hit part and so not the grip, the handle hangs from nothing: held at the
+    head, a NON_FIXED handle drops out of its blind hole."""
     hammer = template("hammer")
+    hammer[0]["exec_function"], hammer[1]["exec_function"] = False, True
     hammer[1]["Connections"][0]["type"] = "NON_FIXED"
     report = run(hammer, "hit")
     assert report.codes == ["physics.separated"]
@@ -145,9 +148,9 @@ def test_hit_measures_the_peg() -> None:
     assert measured["peg_depth_mm"] >= measured["required_depth_mm"]
 
 
-@pytest.mark.parametrize("test", ["rolling", "support"])
+@pytest.mark.parametrize("test", ["rolling", "support", "hit"])
 def test_same_input_same_verdict_and_measurements(test: str) -> None:
-    name = "skateboard" if test == "rolling" else "chair"
+    name = {"rolling": "skateboard", "support": "chair", "hit": "hammer"}[test]
     first = run(template(name), test, seed=3)
     second = run(template(name), test, seed=3)
     assert first.codes == second.codes

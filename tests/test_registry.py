@@ -305,18 +305,18 @@ def test_the_papers_test_names_keep_their_version_when_a_newer_one_is_registered
     from prompt2craft.physics.function_test import FunctionTest, Outcome
 
     class StricterHit(FunctionTest):
-        """A stricter hit test (a stand-in for hit.v2)."""
+        """A stricter hit test (a stand-in for a newer version)."""
 
         def evaluate(self, sim: object) -> Outcome:
             return Outcome(ok=False)
 
-    p2c.function_tests.register("hit.v2", StricterHit)
+    p2c.function_tests.register("hit.v99", StricterHit)
     try:
         assert p2c.function_tests.entry("hit").name == "hit.v1"
-        assert p2c.function_tests.entry("hit.v2").name == "hit.v2"
+        assert p2c.function_tests.entry("hit.v99").name == "hit.v99"
         assert p2c.judge(p2c.get_category("hammer").template_json(), category="hammer").ok
     finally:
-        p2c.function_tests.unregister("hit.v2")
+        p2c.function_tests.unregister("hit.v99")
     fresh = Registry("things", defaults={"a": "a.v1"})
     fresh.register("a.v1", dict)
     fresh.register("a.v2", list)

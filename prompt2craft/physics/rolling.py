@@ -16,10 +16,11 @@ class RollingTest(FunctionTest):
     """Push the most-connected part forward (+X); every function part must turn and the craft
     must travel forward without veering.
 
-    Setup: the craft stands on flat ground; after ``settle_s`` a constant forward force of
-    ``force_per_kg_n`` newtons per kilogram of craft is applied at the centre of mass of the
-    body holding the most-connected part (the part with the most connections, declared by it or
-    naming it; ties: the first in the plan).
+    Setup: the craft stands on flat ground under gravity from t = 0; after ``settle_s`` a
+    constant forward force of ``force_per_kg_n`` newtons per kilogram of craft is applied at the
+    centre of mass of the body holding the most-connected part (the part with the most
+    connections, declared by it or naming it; ties: the first in the plan). Rotations and the
+    distance are measured from t = 0.
     Success: every ``exec_function`` part turns at least ``min_turns`` full rotations about its
     own axis (a cylinder's axis; Y for a cuboid), the pushed part travels at least
     ``min_distance_m`` forward (simulation scale, m), and its sideways drift is at most
@@ -38,7 +39,7 @@ class RollingTest(FunctionTest):
         settle_s: float = 0.2,
         min_turns: float = 1.0,
         min_distance_m: float = 1.0,
-        max_veer: float = 0.2,
+        max_veer: float = 0.05,
     ) -> None:
         self.force_per_kg_n = force_per_kg_n
         self.duration_s = duration_s
@@ -70,11 +71,12 @@ class RollingTest(FunctionTest):
         self.angles = dict.fromkeys(self.wheels, 0.0)
         self.previous = {name: sim.rotation_matrix(name) for name in self.wheels}
         self.force = self.force_per_kg_n * float(np.sum(sim.model.body_mass))
-        self.start: np.ndarray | None = None
+        self.start = sim.position(self.pushed)  # t = 0
+        self.pushing = False
 
     def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
-        if self.start is None and sim.time_s >= self.settle_s:
-            self.start = sim.position(self.pushed)
+        if not self.pushing and sim.time_s >= self.settle_s:
+            self.pushing = True
             sim.hold_force(self.pushed, (self.force, 0.0, 0.0))
 
     def after_step(self, sim: Simulation) -> None:
@@ -86,12 +88,10 @@ class RollingTest(FunctionTest):
             now = sim.rotation_matrix(name)
             delta = now @ self.previous[name].T
             self.previous[name] = now
-            if self.start is not None:
-                self.angles[name] += float(_rotation_vector(delta) @ (now @ self.axes[name]))
+            self.angles[name] += float(_rotation_vector(delta) @ (now @ self.axes[name]))
 
     def evaluate(self, sim: Simulation) -> Outcome:
-        start = self.start if self.start is not None else sim.position(self.pushed)
-        moved = sim.position(self.pushed) - start
+        moved = sim.position(self.pushed) - self.start
         forward, drift = float(moved[0]), float(abs(moved[1]))
         turns = {name: abs(angle) / (2 * math.pi) for name, angle in self.angles.items()}
         measurements: dict[str, Any] = {

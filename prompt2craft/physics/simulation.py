@@ -8,12 +8,18 @@ tests (paper, "Physics simulation"), in this order of precedence:
    disabled in the model, so divergence is never silently hidden; it is never a pass and never
    an ordinary functional failure.
 2. ``physics.separated``: two parts joined by a NON_FIXED connection (fixed ones are one rigid
-   body) are farther apart than ``FailureLimits.separation_mm`` (craft scale) at a check. The
-   distance is between their real geoms (contacts count as 0).
+   body) are farther apart than ``FailureLimits.separation_mm`` (craft scale) at a check (the
+   distance between their real geoms; contacts count as 0), or one has moved relative to the
+   other by more than ``FailureLimits.slide_mm``: a part sliding along its partner's face stays
+   at distance 0, so the gap alone never sees it. Relative motion is measured from the pose at
+   t = 0, in the partner's frame (see ``_check_separation``).
 3. ``physics.ground_contact``: a part that was not touching the ground at the start (farther
    than ``FailureLimits.ground_mm``) touches it later.
 
-The conditions are checked every ``FailureLimits.check_every`` steps (50 ms at 500 Hz): a
+Every reference is taken at t = 0 (which parts touch the ground, where each connected part sits
+relative to its partner), before the first step, so settling is watched like the rest of the
+run. The conditions are checked after the first step and then every
+``FailureLimits.check_every`` steps (50 ms at 500 Hz): a
 divergence is caught within a few steps, a part that tips or falls stays on the ground far
 longer than that. A shared failure ends the run (``_Stop``); the physics stage
 (``physics.stage.run_function_test``) turns it into the result. The tests themselves are
@@ -44,6 +50,13 @@ class FailureLimits:
     Attributes:
         separation_mm: Two NON_FIXED-connected parts farther apart than this (craft scale, mm)
             have separated.
+        slide_mm: Two NON_FIXED-connected parts whose relative position moved more than this
+            since t = 0 (craft scale, mm) have separated, even while touching: the smaller of
+            the two centre displacements, each part's centre in its partner's frame, so a wheel
+            or an axle turning about its own axis does not count, sliding along a face does.
+            For a part inserted in a hole, motion along the hole's axis is left out (an axle
+            slides between its wheels; leaving the hole is the gap's to see). Above the hole
+            clearance (0.5 mm): the templates' axles settle by at most 0.71 mm.
         ground_mm: A part within this distance of the ground at the start touches it (mm,
             craft scale).
         max_speed_m_s: Any body faster than this (simulation scale) means divergence.
@@ -52,6 +65,7 @@ class FailureLimits:
     """
 
     separation_mm: float = 2.0
+    slide_mm: float = 2.0
     ground_mm: float = 0.5
     max_speed_m_s: float = 100.0
     check_every: int = 25
@@ -92,6 +106,8 @@ class Simulation:
     _pair_checks: list[tuple[str, str, int, list[tuple[int, int]]]] = field(
         default_factory=list, repr=False
     )
+    _pair_rest: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)), repr=False)
+    _pair_free: np.ndarray = field(default_factory=lambda: np.zeros((0, 1, 3)), repr=False)
 
     def __post_init__(self) -> None:
         import mujoco
@@ -144,10 +160,26 @@ class Simulation:
         self._pair_checks = []
         for first, second in self._pairs:
             i, j = self._part_names.index(first), self._part_names.index(second)
-            geoms = [
+            geom_pairs = [
                 (a, b) for a in self.craft.part_geoms[first] for b in self.craft.part_geoms[second]
             ]
-            self._pair_checks.append((first, second, min(i, j) * count + max(i, j), geoms))
+            self._pair_checks.append((first, second, min(i, j) * count + max(i, j), geom_pairs))
+        # An INSERTED pair may slide along its hole's axis (an axle between its wheels): that
+        # component is left out of the relative motion; leaving the hole is the gap check's.
+        inserted = {}
+        for c in self.craft.assembly.connections:
+            if c.fixed or str(c.contact_type.value) != "Inserted":
+                continue
+            for holder, other in ((c.to_part, c.part), (c.part, c.to_part)):
+                for hole in assembly.part(holder).holes:
+                    if hole.inserted_part == other:
+                        inserted[tuple(sorted((c.part, c.to_part)))] = hole.axis
+        self._pair_free = np.ones((len(self._pairs), 1, 3))
+        for index, pair in enumerate(self._pairs):
+            axis = inserted.get(tuple(sorted(pair)))
+            if axis is not None:
+                self._pair_free[index, 0, axis] = 0.0  # bodies start aligned with the world
+        self._pair_rest = self._relative_centres()
 
     # ------------------------------------------------------------------ reading the state
 
@@ -270,7 +302,7 @@ class Simulation:
             self.data.qfrc_applied[:] = 0.0
             self._pushed = False
         self.steps += 1
-        if self.steps % self.limits.check_every == 0:
+        if self.steps % self.limits.check_every == 0 or self.steps == 1:
             self._check_stable()
             self._check_ground()
             self._check_separation()
@@ -339,11 +371,62 @@ class Simulation:
                 )
             )
 
+    def _relative_centres(self) -> np.ndarray:
+        """For each NON_FIXED pair (first, second): first's centre in second's body frame and
+        second's centre in first's body frame (m), shape (pairs, 2, 3)."""
+        if not self._pairs:
+            return np.zeros((0, 2, 3))
+        rows = []
+        for first, second in self._pairs:
+            a, b = self.position(first), self.position(second)
+            ra, rb = self.rotation_matrix(first), self.rotation_matrix(second)
+            pa, pb = self.data.xpos[self.body_id(first)], self.data.xpos[self.body_id(second)]
+            rows.append((rb.T @ (a - pb), ra.T @ (b - pa)))
+        return np.array(rows)
+
+    def _relative_moves(self) -> np.ndarray:
+        shifts = (self._relative_centres() - self._pair_rest) * self._pair_free
+        return np.linalg.norm(shifts, axis=2).min(axis=1)
+
+    def relative_motion_mm(self) -> dict[tuple[str, str], float]:
+        """How far (craft mm) each NON_FIXED pair has moved relative to each other since t = 0:
+        the smaller of the two centre displacements, each in the partner's frame (for a part
+        inserted in a hole, not counting motion along the hole's axis)."""
+        moved = self._relative_moves()
+        return {
+            pair: float(self.craft.to_mm(float(value)))
+            for pair, value in zip(self._pairs, moved, strict=True)
+        }
+
     def _check_separation(self) -> None:
         import mujoco
 
         if not self._pairs:
             return
+        slide = self.craft.to_m(self.limits.slide_mm)
+        moved = self._relative_moves()
+        worst = int(np.argmax(moved))
+        if moved[worst] > slide:
+            first, second = self._pairs[worst]
+            moved_mm = self.craft.to_mm(float(moved[worst]))
+            raise _Stop(
+                Failure(
+                    code="physics.separated",
+                    message=(
+                        f"'{first}' moved {moved_mm:.1f} mm relative to '{second}' by "
+                        f"t = {self.time_s:.2f} s (more than {self.limits.slide_mm:g} mm at "
+                        f"craft scale; they slid apart even if still touching): a NON_FIXED "
+                        f"connection only holds by shape. Make the joint FIXED, or hold the "
+                        f"part in a hole or between other parts so it cannot slide off."
+                    ),
+                    location=f"parts '{first}' and '{second}'",
+                    details={
+                        "parts": [first, second],
+                        "relative_motion_mm": round(moved_mm, 3),
+                        "time_s": self.time_s,
+                    },
+                )
+            )
         ncon = self.data.ncon
         contacts = self.data.contact
         touching: set[int] = set()
@@ -378,6 +461,10 @@ class Simulation:
                             f"or hold the part in a hole so it cannot come off."
                         ),
                         location=f"parts '{first}' and '{second}'",
-                        details={"parts": [first, second], "gap_mm": round(gap_mm, 3)},
+                        details={
+                            "parts": [first, second],
+                            "gap_mm": round(gap_mm, 3),
+                            "time_s": self.time_s,
+                        },
                     )
                 )

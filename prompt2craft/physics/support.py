@@ -14,13 +14,15 @@ from prompt2craft.registry import function_tests
 class SupportTest(FunctionTest):
     """A continuous downward force on the top surfaces of the function parts; nothing may move.
 
-    Setup: the craft stands on flat ground and settles for ``settle_s``; then a downward force of
-    ``force_n`` newtons is applied on the top face of every ``exec_function`` part for the rest
-    of ``duration_s``, at the face's centre moved by a seeded random offset of up to
-    ``jitter_mm`` (craft scale) in X and Y: a real load is never exactly centred, so a part
+    Setup: the craft stands on flat ground under gravity from t = 0; after ``settle_s`` a
+    downward force of ``force_n`` newtons is applied on the top face of every ``exec_function``
+    part for the rest of ``duration_s``, at the face's centre moved by a seeded random offset of
+    up to ``jitter_mm`` (craft scale) in X and Y: a real load is never exactly centred, so a part
     balanced on an edge or a curved side does not pass by symmetry alone.
     Success: every part and the whole craft (the mean of the part centres) stay within
-    ``max_displacement_m`` (simulation scale: 1 cm) of where they settled.
+    ``max_displacement_m`` (simulation scale: 1 cm) of their initial pose (t = 0) for the whole
+    run, settling included: settling delays the load, never the start of the measurement, so a
+    part that falls during settling and then rests fails.
     Failure: ``physics.support.moved`` naming the part that moved most and by how much.
     """
 
@@ -46,7 +48,7 @@ class SupportTest(FunctionTest):
         return (
             "A downward force is pushed continuously on the top surfaces of the parts with "
             "exec_function true; every part and the whole craft must move less than "
-            f"{self.max_displacement_m * 100:g} cm."
+            f"{self.max_displacement_m * 100:g} cm from where it starts, settling included."
         )
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
@@ -60,25 +62,30 @@ class SupportTest(FunctionTest):
             dy = float(np.clip(dy, -extents[1] / 2, extents[1] / 2))
             self.tops[name] = (dx, dy, extents[2] / 2)
         self.names = assembly.names
-        self.settled: np.ndarray | None = None
+        self.initial = sim.positions(self.names)  # t = 0: every displacement is from here
+        self.loading = False
         self.worst = np.zeros(len(self.names))
         self.craft_worst = 0.0
 
     def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
-        if self.settled is None and sim.time_s >= self.settle_s:
-            self.settled = sim.positions(self.names)
+        if not self.loading and sim.time_s >= self.settle_s:
+            self.loading = True
             for name in self.loaded:
                 sim.hold_force(name, (0.0, 0.0, -self.force_n), self.tops[name])
 
     def after_step(self, sim: Simulation) -> None:
-        # sampled every few steps (20 ms at 500 Hz): slow tipping or sliding is what counts
-        if self.settled is None or sim.steps % sim.limits.check_every:
+        # sampled after the first step and every few steps (50 ms at 500 Hz), from t = 0 on
+        if sim.steps % sim.limits.check_every and sim.steps != 1:
             return
-        moves = sim.positions(self.names) - self.settled
+        moves = sim.positions(self.names) - self.initial
         np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
         self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
 
     def evaluate(self, sim: Simulation) -> Outcome:
+        if sim.steps % sim.limits.check_every:  # the final pose, when it was not sampled
+            moves = sim.positions(self.names) - self.initial
+            np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
+            self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
         worst_index = int(np.argmax(self.worst))
         worst_part = self.names[worst_index]
         measurements: dict[str, Any] = {
