@@ -43,6 +43,7 @@ OPTIONS = (
     "placement",
     "cache",
     "max_image_side_px",
+    "function_versions",
 )
 """The keyword options of ``Pipeline`` (and the keys of its config)."""
 
@@ -74,6 +75,9 @@ class Pipeline:
         function_test: The physics test for every run (name, spec or object); None uses the
             test registered under the run's function (the category's by default), pinned to
             the versions registered when the pipeline was made.
+        function_versions: Which test each function name means, e.g. ``{"hit": "hit.v2",
+            "support": "support.v2", "rolling": "rolling.v2"}`` (the stricter tests for every
+            category); default: the registry's (the paper's ``.v1``).
         physics: ``PhysicsSettings`` or a dict of them (paper defaults).
         limits: ``FailureLimits`` or a dict (shared physics failure thresholds).
         placement: ``PlacementSettings`` or a dict.
@@ -104,6 +108,7 @@ class Pipeline:
         placement: Any = None,
         cache: str | os.PathLike[str] | None = None,
         max_image_side_px: int | None = None,
+        function_versions: dict[str, str] | None = None,
     ) -> None:
         from prompt2craft.llm import get_backend
         from prompt2craft.physics.settings import PhysicsSettings
@@ -127,6 +132,7 @@ class Pipeline:
             "placement": placement,
             "cache": cache,
             "max_image_side_px": max_image_side_px,
+            "function_versions": function_versions,
         }
         self.samples = _positive(samples, "samples")
         if select not in ("first", "best"):
@@ -150,6 +156,8 @@ class Pipeline:
         self._tests = {
             entry.base: function_tests.entry(entry.base).name for entry in function_tests.latest()
         }
+        self.function_versions = _function_versions(function_versions)
+        self._tests.update(self.function_versions)
         self.physics = settings_of(PhysicsSettings, physics, "physics")
         self.limits = settings_of(FailureLimits, limits, "limits")
         self.placement = settings_of(PlacementSettings, placement, "placement")
@@ -220,6 +228,8 @@ class Pipeline:
         }
         if self.function_test is not None:
             config["function_test"] = _test_config(self.function_test[0])
+        if self.function_versions:
+            config["function_versions"] = dict(self.function_versions)
         for name in ("physics", "limits", "placement"):
             value = getattr(self, name)
             if value is not None:
@@ -440,6 +450,22 @@ def _score(attempt: Attempt) -> tuple[bool, int, int, int, int]:
         -attempt.sample,
         -attempt.index,
     )
+
+
+def _function_versions(value: Any) -> dict[str, str]:
+    """``{"hit": "hit.v2", ...}``: the test each function name means, resolved to exact names."""
+    from prompt2craft.registry import function_tests
+
+    if value is None:
+        return {}
+    if not isinstance(value, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) for k, v in value.items()
+    ):
+        raise ConfigurationError(
+            "function_versions maps a function name to a registered test name, e.g. "
+            f'{{"hit": "hit.v2", "support": "support.v2"}}; got {value!r}'
+        )
+    return {function: function_tests.entry(name).name for function, name in value.items()}
 
 
 def _positive(value: Any, name: str) -> int:
