@@ -72,6 +72,12 @@ _EXPORTS: dict[str, str] = {
     "craft_similarity": "prompt2craft.evaluation.metrics",
     "SimilarityResult": "prompt2craft.evaluation.metrics",
     "load_mesh": "prompt2craft.evaluation.metrics",
+    "load_dataset": "prompt2craft.evaluation.dataset",
+    "Dataset": "prompt2craft.evaluation.dataset",
+    "sweep": "prompt2craft.evaluation.sweep",
+    "SweepResult": "prompt2craft.evaluation.sweep",
+    "report": "prompt2craft.evaluation.report",
+    "Report": "prompt2craft.evaluation.report",
     "MeshError": "prompt2craft.evaluation.metrics",
     # scene and categories
     "Scene": "prompt2craft.scene",

@@ -513,6 +513,41 @@ def cmd_prompt(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# ----------------------------------------------------------------------------------------- evaluate
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from prompt2craft.evaluation.sweep import evaluate
+
+    result = evaluate(
+        args.manifest,
+        out=args.out,
+        config=args.config,
+        llm=args.llm,
+        api_base=args.api_base,
+        temperature=args.temperature,
+        strategies=args.strategy or (),
+        samples=args.samples,
+        seed=args.seed,
+        concurrency=args.concurrency,
+        executor=args.executor,
+        progress=False if args.quiet else None,
+    )
+    print(result)
+    return EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from prompt2craft.evaluation.report import write_report
+
+    result = write_report(args.run, args.out)
+    if args.json:
+        _print_json({"table1": json.loads(result.table1.to_json(orient="records"))})
+    else:
+        print(result.markdown())
+    return EXIT_OK
+
+
 # ----------------------------------------------------------------------------------------- parser
 
 
@@ -732,6 +767,51 @@ def build_parser() -> argparse.ArgumentParser:
     prompt.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     prompt.add_argument("--json", action="store_true", help="print the chat messages as JSON")
     prompt.set_defaults(handler=cmd_prompt)
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        parents=[common],
+        help="sweep strategies over a dataset (resumable run log)",
+        description=(
+            "Run every strategy over every image of MANIFEST (CSV or JSON manifest, or a folder "
+            "CATEGORY/*.png), logging every request, answer and verdict to RUN_DIR/run.jsonl. "
+            "Run the same command again to resume an interrupted sweep. Tables: "
+            "`prompt2craft report RUN_DIR`."
+        ),
+    )
+    evaluate.add_argument("manifest", metavar="MANIFEST", help="manifest or dataset folder")
+    evaluate.add_argument("--out", metavar="RUN_DIR", required=True, help="run folder")
+    evaluate.add_argument("--config", metavar="FILE", help="pipeline config (TOML)")
+    evaluate.add_argument("--llm", metavar="MODEL", help="litellm model string")
+    evaluate.add_argument("--api-base", metavar="URL", help="OpenAI-compatible server URL")
+    evaluate.add_argument("--temperature", type=float, help="sampling temperature")
+    evaluate.add_argument(
+        "--strategy", action="append", help="a strategy (repeat; default: the paper's four)"
+    )
+    evaluate.add_argument("--samples", type=_positive, default=1, help="draws per image")
+    evaluate.add_argument("--seed", type=_seed, default=0, help="sweep seed (default 0)")
+    evaluate.add_argument(
+        "--concurrency", type=_positive, default=8, help="LLM requests in flight (default 8)"
+    )
+    evaluate.add_argument(
+        "--executor", default="local", help="local (processes), thread, dask or dask:ADDRESS"
+    )
+    evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    evaluate.set_defaults(handler=cmd_evaluate)
+
+    report = commands.add_parser(
+        "report",
+        parents=[common],
+        help="write the paper's tables from a run log",
+        description=(
+            "Read RUN_DIR/run.jsonl and write table1.csv, table2.csv (with references), "
+            "table3.csv, trials.csv and report.md to --out (default RUN_DIR/report)."
+        ),
+    )
+    report.add_argument("run", metavar="RUN_DIR", help="run folder of `prompt2craft evaluate`")
+    report.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/report)")
+    report.add_argument("--json", action="store_true", help="print Table I as JSON")
+    report.set_defaults(handler=cmd_report)
 
     return parser
 

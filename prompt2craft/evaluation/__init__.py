@@ -1,7 +1,8 @@
-"""Evaluation of crafts against reference meshes (shape similarity as in the paper)."""
+"""Evaluation: shape similarity against reference meshes, datasets, sweeps, run logs, reports."""
 
 from __future__ import annotations
 
+from prompt2craft.evaluation.dataset import Dataset, DatasetError, Sample, load_dataset
 from prompt2craft.evaluation.metrics import (
     MeshError,
     Normalization,
@@ -10,12 +11,29 @@ from prompt2craft.evaluation.metrics import (
     load_mesh,
     shape_similarity,
 )
+from prompt2craft.evaluation.report import Report, report, write_report
+from prompt2craft.evaluation.runlog import RunLog, RunLogError, read_records
+from prompt2craft.evaluation.sweep import SweepAborted, SweepResult, evaluate, sweep
 
 __all__ = [
+    "Dataset",
+    "DatasetError",
     "MeshError",
     "Normalization",
+    "Report",
+    "RunLog",
+    "RunLogError",
+    "Sample",
     "SimilarityResult",
+    "SweepAborted",
+    "SweepResult",
     "craft_similarity",
+    "evaluate",
+    "load_dataset",
     "load_mesh",
+    "read_records",
+    "report",
     "shape_similarity",
+    "sweep",
+    "write_report",
 ]

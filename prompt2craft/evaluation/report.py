@@ -1,0 +1,340 @@
+"""The paper's tables from a run log alone: Table I (success per class and strategy), Table II
+(visual similarity, when the dataset has reference meshes) and Table III (failures per stage).
+
+``report(RUN_DIR)`` reads ``run.jsonl`` and returns a ``Report`` of pandas DataFrames;
+``Report.write(DIR)`` writes ``table1.csv``, ``table2.csv`` (only with references),
+``table3.csv``, ``trials.csv`` and ``report.md``. Everything is sorted and floats have a fixed
+format, so writing the report of the same log twice gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.evaluation.runlog import RunLogError, latest, read_records
+from prompt2craft.evaluation.sweep import PAPER_STRATEGIES
+
+if TYPE_CHECKING:
+    import pandas
+
+STAGES = ("llm", "format", "position", "physics")
+"""The stages a failure is counted under (``llm``: truncated answers and provider errors)."""
+
+FLOAT_FORMAT = "%.4f"
+"""The format of every float in the CSV files."""
+
+SIMILARITY_POINTS = 100_000
+"""Surface samples per mesh for Table II (the paper's 100,000)."""
+
+
+@dataclass
+class Report:
+    """The tables of one run (pandas DataFrames).
+
+    Attributes:
+        trials: One row per trial (pipeline, sample, draw): ok, status, attempts, failed stages.
+        table1: Success rate (%) per category and pipeline, an ``overall`` row, and the
+            increment over ``none`` in percentage points (``<name> +``), as in the paper.
+        table3: Failures per stage of the first attempt (shared by every pipeline) and of the
+            last attempt of each re-prompting pipeline's failed trials.
+        table2: Mean Chamfer, Hausdorff and F-score@0.1 per category of the successful crafts
+            of the best pipeline against the dataset's reference meshes; None without
+            references.
+        notes: Lines for ``report.md`` (what was skipped and why).
+    """
+
+    trials: pandas.DataFrame
+    table1: pandas.DataFrame
+    table3: pandas.DataFrame
+    table2: pandas.DataFrame | None = None
+    names: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def write(self, out: str | os.PathLike[str]) -> dict[str, Path]:
+        """Write the CSV files and ``report.md`` into ``out`` (created); return the paths."""
+        from prompt2craft.files import write_text_atomic
+
+        target = Path(out)
+        target.mkdir(parents=True, exist_ok=True)
+        tables = {"table1": self.table1, "table3": self.table3, "trials": self.trials}
+        if self.table2 is not None:
+            tables["table2"] = self.table2
+        written: dict[str, Path] = {}
+        for name, frame in sorted(tables.items()):
+            text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
+            written[f"{name}.csv"] = write_text_atomic(target / f"{name}.csv", text)
+        written["report.md"] = write_text_atomic(target / "report.md", self.markdown())
+        return written
+
+    def markdown(self) -> str:
+        """The report as Markdown: the tables and notes."""
+        parts = [
+            "# Sweep report",
+            "",
+            f"Pipelines: {', '.join(self.names)}. Trials: {len(self.trials)}.",
+            "",
+            "## Table I: success per class (%)",
+            "",
+            "Increments (`+`) are percentage points over `none` (the paper's parentheses).",
+            "",
+            _markdown_table(self.table1),
+            "",
+            "## Table III: failures per stage",
+            "",
+            "`first.*`: the first attempt (one per image and draw, shared by every pipeline); "
+            "`<pipeline>.*`: the last attempt of that pipeline's failed trials (the paper's "
+            "column is `resample`, after the 2nd re-prompt w/o feedback).",
+            "",
+            _markdown_table(self.table3),
+            "",
+        ]
+        if self.table2 is not None:
+            parts += [
+                "## Table II: visual similarity",
+                "",
+                "Successful crafts of the best pipeline against the reference meshes; each mesh "
+                "normalised independently (centred, longest bounding-box side 2); "
+                f"{SIMILARITY_POINTS} surface samples per mesh; F-score at 0.1.",
+                "",
+                _markdown_table(self.table2),
+                "",
+            ]
+        if self.notes:
+            parts += ["## Notes", "", *[f"- {note}" for note in self.notes], ""]
+        return "\n".join(parts)
+
+
+def report(
+    run: str | os.PathLike[str],
+    *,
+    similarity: bool = True,
+    similarity_points: int = SIMILARITY_POINTS,
+) -> Report:
+    """The tables of a run folder (or its ``run.jsonl``), from the log alone.
+
+    Args:
+        run: The run folder of a sweep.
+        similarity: Compute Table II when the dataset has references (it samples meshes).
+        similarity_points: Surface samples per mesh for Table II.
+
+    Raises:
+        RunLogError: no log, or a damaged one.
+        ConfigurationError: pandas is missing.
+    """
+    try:
+        import pandas
+    except ImportError:
+        raise ConfigurationError(
+            'reports need pandas: pip install "prompt2craft[pandas]" (or pandas)'
+        ) from None
+    records = read_records(run)
+    if not records or records[0].get("type") != "sweep":
+        raise RunLogError(f"{run}: the log does not start with a sweep record")
+    header = records[0]
+    names = _ordered(header["names"])
+    attempts = latest(records, "attempt")
+    trials = latest(records, "trial")
+    rows = []
+    for trial in trials.values():
+        keys = trial["attempts"]
+        first = attempts.get(keys[0]) if keys else None
+        last = attempts.get(keys[-1]) if keys else None
+        rows.append(
+            {
+                "name": trial["name"],
+                "category": trial["category"],
+                "sample": trial["sample"],
+                "draw": trial["draw"],
+                "ok": bool(trial["ok"]),
+                "status": trial["status"],
+                "attempts": len(keys),
+                "first_key": keys[0] if keys else "",
+                "last_key": keys[-1] if keys else "",
+                "first_failed": _failed_stage(first),
+                "last_failed": _failed_stage(last) if not trial["ok"] else "",
+            }
+        )
+    columns = [
+        "name",
+        "category",
+        "sample",
+        "draw",
+        "ok",
+        "status",
+        "attempts",
+        "first_key",
+        "last_key",
+        "first_failed",
+        "last_failed",
+    ]
+    frame = pandas.DataFrame(rows, columns=columns)
+    order = {name: i for i, name in enumerate(names)}
+    frame = frame.sort_values(
+        ["category", "sample", "draw", "name"],
+        key=lambda c: c.map(order) if c.name == "name" else c,
+    ).reset_index(drop=True)
+    notes = []
+    expected = len(header["dataset"]["samples"]) * header["draws"] * len(names)
+    if len(frame) < expected:
+        notes.append(f"{expected - len(frame)} of {expected} trials have not finished yet")
+    table2 = None
+    references = {
+        s["id"]: s["reference"] for s in header["dataset"]["samples"] if s.get("reference")
+    }
+    if references and similarity:
+        table2 = _table2(frame, names, references, attempts, similarity_points)
+    elif references:
+        notes.append("Table II skipped (similarity=False)")
+    else:
+        notes.append("Table II skipped: the dataset has no reference meshes")
+    notes.append(
+        "plots: not written (this version writes tables only; plot them from table1.csv and "
+        "table3.csv)"
+    )
+    return Report(
+        trials=frame.drop(columns=["first_key", "last_key"]),
+        table1=_table1(frame, names),
+        table3=_table3(frame, names),
+        table2=table2,
+        names=names,
+        notes=notes,
+    )
+
+
+def write_report(
+    run: str | os.PathLike[str], out: str | os.PathLike[str] | None = None, **options: Any
+) -> Report:
+    """``report(run)`` written to ``out`` (default: ``RUN_DIR/report``)."""
+    result = report(run, **options)
+    run_dir = Path(run)
+    if run_dir.suffix == ".jsonl":
+        run_dir = run_dir.parent
+    result.write(Path(out) if out is not None else run_dir / "report")
+    return result
+
+
+def _ordered(names: list[str]) -> list[str]:
+    paper = [n for n in PAPER_STRATEGIES if n in names]
+    return paper + [n for n in names if n not in paper]
+
+
+def _failed_stage(attempt: dict[str, Any] | None) -> str:
+    if attempt is None:
+        return ""
+    if "error" in attempt:
+        return "llm"
+    verdict = attempt.get("verdict") or {}
+    return "" if verdict.get("ok") else str(verdict.get("failed_stage") or "")
+
+
+def _table1(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
+    import pandas
+
+    categories = sorted(frame["category"].unique())
+    rows = []
+    for category in [*categories, "overall"]:
+        part = frame if category == "overall" else frame[frame["category"] == category]
+        row: dict[str, Any] = {"category": category}
+        for name in names:
+            trials = part[part["name"] == name]
+            row[f"{name} n"] = len(trials)
+            row[name] = 100.0 * trials["ok"].mean() if len(trials) else float("nan")
+        if "none" in names:
+            for name in names:
+                if name != "none":
+                    row[f"{name} +"] = row[name] - row["none"]
+        rows.append(row)
+    columns = ["category"]
+    for name in names:
+        columns += [name] + ([f"{name} +"] if "none" in names and name != "none" else [])
+    columns += [f"{name} n" for name in names]
+    return pandas.DataFrame(rows, columns=columns)
+
+
+def _table3(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
+    import pandas
+
+    first = frame.drop_duplicates("first_key")
+    categories = sorted(frame["category"].unique())
+    reprompting = [n for n in names if n != "none"]
+    rows = []
+    for category in [*categories, "total"]:
+        row: dict[str, Any] = {"category": category}
+        part = first if category == "total" else first[first["category"] == category]
+        for stage in STAGES:
+            row[f"first.{stage}"] = int((part["first_failed"] == stage).sum())
+        for name in reprompting:
+            trials = frame[frame["name"] == name]
+            if category != "total":
+                trials = trials[trials["category"] == category]
+            for stage in STAGES:
+                row[f"{name}.{stage}"] = int((trials["last_failed"] == stage).sum())
+        rows.append(row)
+    columns = ["category", *[f"first.{s}" for s in STAGES]]
+    columns += [f"{n}.{s}" for n in reprompting for s in STAGES]
+    return pandas.DataFrame(rows, columns=columns)
+
+
+def _table2(
+    frame: pandas.DataFrame,
+    names: list[str],
+    references: dict[str, str],
+    attempts: dict[str, dict[str, Any]],
+    points: int,
+) -> pandas.DataFrame:
+    import pandas
+
+    from prompt2craft.evaluation.metrics import craft_similarity
+    from prompt2craft.pipeline.verdict import Verdict
+
+    rates = {n: frame[frame["name"] == n]["ok"].mean() for n in names}
+    best = max(names, key=lambda n: (rates[n], -names.index(n)))
+    chosen = frame[(frame["name"] == best) & frame["ok"] & frame["sample"].isin(references)]
+    values = []
+    for row in chosen.itertuples():
+        record = attempts.get(row.last_key)
+        if record is None:
+            continue
+        verdict = Verdict.model_validate(record["verdict"])
+        if verdict.assembly is None:
+            continue
+        result = craft_similarity(verdict.assembly, references[row.sample], n_points=points)
+        values.append(
+            {
+                "category": row.category,
+                "chamfer": result.chamfer,
+                "hausdorff": result.hausdorff,
+                "fscore": result.fscore,
+            }
+        )
+    data = pandas.DataFrame(values, columns=["category", "chamfer", "hausdorff", "fscore"])
+    table = data.groupby("category", sort=True).agg(
+        n=("chamfer", "size"),
+        chamfer=("chamfer", "mean"),
+        hausdorff=("hausdorff", "mean"),
+        fscore=("fscore", "mean"),
+    )
+    table = table.reset_index()
+    table.insert(1, "pipeline", best)
+    return table
+
+
+def _markdown_table(frame: pandas.DataFrame) -> str:
+    columns = list(frame.columns)
+    lines = [
+        "| " + " | ".join(str(c) for c in columns) + " |",
+        "|" + "|".join("---" for _ in columns) + "|",
+    ]
+    for values in frame.itertuples(index=False):
+        cells = []
+        for value in values:
+            if isinstance(value, float):
+                cells.append("" if value != value else f"{value:.1f}")
+            else:
+                cells.append(str(value))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

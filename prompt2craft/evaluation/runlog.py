@@ -1,0 +1,180 @@
+"""The run log of a sweep: one append-only JSONL file, one fsync per record.
+
+``RUN_DIR/run.jsonl`` holds, one JSON object per line (``"type"`` says which):
+
+- ``sweep``: written once, first: the format version, each pipeline's resolved config (no API
+  key: ``Pipeline.to_config()`` holds none), the dataset's samples, draws per image and the seed.
+  A resumed sweep must match it exactly.
+- ``session``: one per start (first run and every resume): time, pid, package versions.
+- ``attempt``: one per LLM request: its key, sample id, draw, strategy chain, attempt index,
+  seed, the messages (images redacted), the raw response (text, usage, cost, latency), the
+  verdict (every stage report), judge time; or ``error`` (an ``LLMError`` after retries).
+- ``trial``: one per finished (sample, draw, strategy) chain: ok, status, attempt keys.
+
+Records are written by one writer (the sweep's driver); each is one ``os.write`` of a whole
+line followed by ``os.fsync``, so a crash (``kill -9``, power loss) loses at most the record
+being written. A torn last line is dropped on reading and cut off before the next append.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from prompt2craft.errors import ConfigurationError
+
+LOG_FILE = "run.jsonl"
+"""The run log's file name inside a run folder."""
+
+FORMAT = "prompt2craft.runlog/1"
+"""The run log's format version (the ``sweep`` record's ``format``)."""
+
+PACKAGES = (
+    "prompt2craft",
+    "pydantic",
+    "numpy",
+    "scipy",
+    "trimesh",
+    "manifold3d",
+    "coal",
+    "mujoco",
+    "litellm",
+)
+"""The packages whose versions each ``session`` record lists."""
+
+
+class RunLogError(ConfigurationError):
+    """A run log that cannot be read or does not belong to this sweep."""
+
+
+def log_path(run: str | os.PathLike[str]) -> Path:
+    """The log file of a run folder (or the file itself)."""
+    path = Path(run)
+    return path if path.suffix == ".jsonl" else path / LOG_FILE
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages a verdict depends on."""
+    from importlib import metadata
+
+    versions = {"python": sys.version.split()[0]}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def read_records(run: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Every complete record of a run log, in order; a torn last line is ignored.
+
+    Raises:
+        RunLogError: the log is missing, or a line other than the last is not JSON.
+    """
+    return list(_records(log_path(run)))
+
+
+def _records(path: Path) -> Iterator[dict[str, Any]]:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise RunLogError(f"no run log at {path} (run `prompt2craft evaluate` first)") from None
+    except OSError as error:
+        raise RunLogError(f"cannot read the run log {path}: {error}") from None
+    lines = data.split(b"\n")
+    complete, torn = lines[:-1], lines[-1]  # the part after the last newline is torn (or empty)
+    del torn
+    for number, line in enumerate(complete, start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except ValueError:
+            raise RunLogError(
+                f"{path}, line {number}: not a JSON record (the log is damaged)"
+            ) from None
+        if not isinstance(record, dict) or "type" not in record:
+            raise RunLogError(f"{path}, line {number}: not a run-log record")
+        yield record
+
+
+class RunLog:
+    """The writer of a run log (append-only, one fsync per record).
+
+    Opening it cuts off a torn last line left by a crash, so the next record starts on a line
+    of its own.
+    """
+
+    def __init__(self, run: str | os.PathLike[str], *, fsync: bool = True) -> None:
+        self.path = log_path(run)
+        self.fsync = fsync
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_APPEND, 0o644)
+        self._repair()
+
+    def _repair(self) -> None:
+        size = os.fstat(self._fd).st_size
+        if size == 0:
+            return
+        # find the last newline; anything after it is a torn record
+        tail_start = max(0, size - (1 << 20))
+        os.lseek(self._fd, tail_start, os.SEEK_SET)
+        tail = os.read(self._fd, size - tail_start)
+        cut = tail.rfind(b"\n")
+        keep = tail_start + cut + 1 if cut >= 0 else 0
+        if cut < 0 and tail_start > 0:  # a torn record longer than the window: scan it all
+            os.lseek(self._fd, 0, os.SEEK_SET)
+            whole = os.read(self._fd, size)
+            keep = whole.rfind(b"\n") + 1
+        if keep < size:
+            os.ftruncate(self._fd, keep)
+            os.fsync(self._fd)
+
+    def write(self, record: dict[str, Any]) -> None:
+        """Append one record (one line) and flush it to disk."""
+        line = json.dumps(record, sort_keys=True, separators=(",", ":"), default=str) + "\n"
+        data = line.encode("utf-8")
+        view = memoryview(data)
+        while view:
+            written = os.write(self._fd, view)
+            view = view[written:]
+        if self.fsync:
+            os.fsync(self._fd)
+
+    def session(self) -> None:
+        """Record the start of a session (time, pid, package versions)."""
+        self.write(
+            {
+                "type": "session",
+                "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "pid": os.getpid(),
+                "packages": package_versions(),
+            }
+        )
+
+    def close(self) -> None:
+        """Close the file."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+    def __enter__(self) -> RunLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def latest(records: list[dict[str, Any]], kind: str) -> dict[str, dict[str, Any]]:
+    """The last record of each key among the records of one type."""
+    found: dict[str, dict[str, Any]] = {}
+    for record in records:
+        if record.get("type") == kind:
+            found[record["key"]] = record
+    return found

@@ -1,0 +1,282 @@
+"""Datasets, sweeps, run logs, resume after kill -9, reports, the Dask executor, the CLI."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from loopback_llm import LoopbackLLM, loopback_llm_fixture, loopback_server_fixture
+
+import prompt2craft as p2c
+from prompt2craft.cli import main
+from prompt2craft.evaluation.dataset import DatasetError, image_id, load_dataset
+from prompt2craft.evaluation.report import report, write_report
+from prompt2craft.evaluation.runlog import RunLog, read_records
+from prompt2craft.evaluation.sweep import SweepAborted, sweep
+
+__all__ = ["loopback_llm_fixture", "loopback_server_fixture"]
+
+IMAGES = Path(__file__).resolve().parents[1] / "examples" / "images"
+CATEGORIES = sorted(p.stem for p in IMAGES.glob("*.png"))
+OFFLINE = {"type": "offline", "temperature": 0.8}
+
+
+def make_manifest(folder: Path, copies: int = 1) -> Path:
+    """A CSV manifest of the example images, ``copies`` distinct files per category."""
+    rows = []
+    for category in CATEGORIES:
+        data = (IMAGES / f"{category}.png").read_bytes()
+        for copy in range(copies):
+            name = f"{category}-{copy}.png"
+            (folder / name).write_bytes(data + b"\0" * copy)  # trailing bytes: a new id
+            rows.append({"image": name, "category": category})
+    path = folder / "manifest.csv"
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, ["image", "category"])
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def pipelines(backend: object = OFFLINE) -> list[p2c.Pipeline]:
+    base = p2c.Pipeline(backend)
+    return [base.replace(strategy=s) for s in ("none", "resample", "feedback-presim", "feedback")]
+
+
+def tables(run: Path) -> dict[str, bytes]:
+    out = run / "report"
+    write_report(run, out)
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+
+
+# ----------------------------------------------------------------------------------- datasets
+
+
+def test_manifest_ids_come_from_content_not_row_order(tmp_path: Path) -> None:
+    path = make_manifest(tmp_path)
+    first = load_dataset(path)
+    assert [s.category for s in first] == CATEGORIES
+    assert first[0].id == image_id(tmp_path / "bookshelf-0.png")
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0], *reversed(lines[1:])]) + "\n")
+    assert {s.id: s.category for s in load_dataset(path)} == {s.id: s.category for s in first}
+
+
+def test_json_manifest_and_folder_dataset(tmp_path: Path) -> None:
+    (tmp_path / "hammer").mkdir()
+    shutil.copy(IMAGES / "hammer.png", tmp_path / "hammer" / "a.png")
+    folder = load_dataset(tmp_path)
+    assert [(s.category, s.row) for s in folder] == [("hammer", "hammer/a.png")]
+    manifest = tmp_path / "m.json"
+    manifest.write_text(json.dumps([{"image": "hammer/a.png", "category": "hammer", "id": "h1"}]))
+    assert [s.id for s in load_dataset(manifest)] == ["h1"]
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("image,category\nmissing.png,hammer\n", "row 1, column 'image'"),
+        ("image,category\nhammer.png,hamer\n", "row 1, column 'category'"),
+        ("image,category,function\nhammer.png,hammer,flying\n", "row 1, column 'function'"),
+        ("image,category\nhammer.png,hammer\nhammer.png,hammer\n", "row 2, column 'id'"),
+        ("image\nhammer.png\n", "the column 'category' is missing"),
+        ("image,category,colour\nhammer.png,hammer,red\n", "unknown column(s) colour"),
+        ("image,category,id\nhammer.png,hammer,bad id\n", "row 1, column 'id'"),
+    ],
+)
+def test_manifest_errors_name_the_row_and_column(tmp_path: Path, body: str, message: str) -> None:
+    shutil.copy(IMAGES / "hammer.png", tmp_path / "hammer.png")
+    path = tmp_path / "m.csv"
+    path.write_text(body)
+    with pytest.raises(DatasetError) as error:
+        load_dataset(path)
+    assert message in str(error.value)
+
+
+# -------------------------------------------------------------------------------------- sweeps
+
+
+def test_sweep_shares_the_first_attempt_logs_everything_and_resumes(tmp_path: Path) -> None:
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    with concurrent.futures.ThreadPoolExecutor(4) as pool:
+        result = sweep(pipelines(), manifest, out=run, executor=pool, samples=2)
+    assert result.trials == 8 * 2 * 4
+    assert result.shared == 8 * 2 * 3  # the first attempt once per (image, draw)
+    records = read_records(run)
+    assert records[0]["type"] == "sweep" and records[1]["type"] == "session"
+    assert records[1]["packages"]["prompt2craft"]
+    attempts = [r for r in records if r["type"] == "attempt"]
+    assert len(attempts) == result.requested
+    assert len({r["key"] for r in attempts}) == len(attempts)
+    firsts = [r for r in attempts if r["index"] == 0]
+    assert len(firsts) == 16
+    for record in attempts:
+        assert record["response"]["text"] and record["verdict"]["reports"]
+        text = json.dumps(record["messages"])
+        assert "base64 chars sha256:" in text and "iVBOR" not in text  # images redacted
+    # Pipelines' own runs make the same requests: the strategy objects drive the chains
+    trials = [r for r in records if r["type"] == "trial"]
+    assert {r["status"] for r in trials} <= {"ok", "failed"}
+    first = tables(run)
+    again = sweep(pipelines(), manifest, out=run, executor="thread", samples=2)
+    assert again.requested == 0
+    assert tables(run) == first  # byte-identical reports
+    frames = report(run)
+    overall = frames.table1.set_index("category").loc["overall"]
+    assert overall["resample"] >= overall["none"]
+    assert overall["resample +"] == overall["resample"] - overall["none"]
+    assert frames.table3.set_index("category").loc["total", "first.format"] >= 0
+    assert frames.table2 is None
+
+
+def test_a_different_sweep_in_the_same_folder_is_refused(tmp_path: Path) -> None:
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    sweep(pipelines()[:1], manifest, out=run, executor="thread")
+    with pytest.raises(p2c.ConfigurationError, match="another sweep"):
+        sweep(pipelines()[:2], manifest, out=run, executor="thread")
+
+
+def test_a_torn_last_line_is_tolerated_and_cut_off(tmp_path: Path) -> None:
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    sweep(pipelines()[:2], manifest, out=run, executor="thread")
+    expected = tables(run)
+    log = run / "run.jsonl"
+    data = log.read_bytes()
+    lines = data.splitlines(keepends=True)
+    log.write_bytes(b"".join(lines[:-3]) + lines[-3][: len(lines[-3]) // 2])  # torn record
+    assert len(read_records(run)) == len(lines) - 3
+    RunLog(run).close()
+    assert log.read_bytes().endswith(b"\n")
+    sweep(pipelines()[:2], manifest, out=run, executor="thread")
+    assert tables(run) == expected
+
+
+def test_llm_errors_are_recorded_and_stop_a_failing_sweep(
+    tmp_path: Path, loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from loopback_llm import Reply
+
+    monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
+    monkeypatch.setenv("LOOPBACK_KEY", "sk-canary-SWEEP-1")
+    loopback_llm.default = Reply(status=401, error_message="bad key")
+    backend = {
+        "type": "litellm",
+        "model": "openai/loopback-model",
+        "api_base": loopback_llm.url,
+        "api_key_env": "LOOPBACK_KEY",
+        "backoff_s": 0.01,
+    }
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    with pytest.raises(SweepAborted):
+        sweep(pipelines(backend)[:1], manifest, out=run, executor="thread", error_window=4)
+    records = read_records(run)
+    errors = [r for r in records if r["type"] == "attempt" and "error" in r]
+    assert errors and all(r["error"]["type"] for r in errors)
+    assert [r for r in records if r["type"] == "trial" and r["status"] == "llm_error"]
+    assert "sk-canary" not in (run / "run.jsonl").read_text()
+
+
+def test_sweep_over_http_with_the_loopback_server(
+    tmp_path: Path, loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from loopback_llm import Reply
+
+    monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
+    monkeypatch.setenv("LOOPBACK_KEY", "sk-canary-SWEEP-2")
+    loopback_llm.default = Reply(text=p2c.get_category("table").template_json())
+    backend = {
+        "type": "litellm",
+        "model": "openai/loopback-model",
+        "api_base": loopback_llm.url,
+        "api_key_env": "LOOPBACK_KEY",
+    }
+    manifest = tmp_path / "m.csv"
+    shutil.copy(IMAGES / "table.png", tmp_path / "table.png")
+    manifest.write_text("image,category\ntable.png,table\n")
+    run = tmp_path / "run"
+    result = sweep(pipelines(backend), manifest, out=run, executor="thread", samples=3)
+    assert result.ok == 12 and loopback_llm.count == 3  # one shared request per draw
+    assert "sk-canary" not in (run / "run.jsonl").read_text()
+    assert report(run).table1.set_index("category").loc["table", "feedback"] == 100.0
+
+
+def test_dask_executor_on_a_local_cluster(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    manifest = tmp_path / "m.csv"
+    shutil.copy(IMAGES / "hammer.png", tmp_path / "hammer.png")
+    manifest.write_text("image,category\nhammer.png,hammer\n")
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        run = tmp_path / "run"
+        result = sweep(pipelines()[:2], manifest, out=run, executor=client.get_executor())
+        assert result.trials == 2
+        reference = tmp_path / "ref"
+        sweep(pipelines()[:2], manifest, out=reference, executor="thread")
+        assert report(run).table1.equals(report(reference).table1)
+
+
+def test_cli_evaluate_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    args = ["evaluate", str(manifest), "--out", str(run), "--executor", "thread", "--quiet"]
+    assert main([*args, "--strategy", "none", "--strategy", "resample"]) == 0
+    assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
+    out = capsys.readouterr().out
+    assert "Table I" in out
+    assert (tmp_path / "rep" / "table1.csv").read_text().startswith("category,none,resample")
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+
+
+# ------------------------------------------------------------------------- kill -9 and resume
+
+
+def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
+    tmp_path: Path,
+) -> None:
+    manifest = make_manifest(tmp_path, copies=3)  # 24 images x 4 strategies
+    reference = tmp_path / "reference"
+    command = [sys.executable, "-m", "prompt2craft", "evaluate", str(manifest)]
+    options = ["--executor", "thread", "--quiet", "--temperature", "0.8", "--concurrency", "4"]
+    env = {**os.environ, "PROMPT2CRAFT_FORBID_NETWORK_LLM": "1"}
+    subprocess.run([*command, "--out", str(reference), *options], check=True, env=env)
+    expected = tables(reference)
+    run = tmp_path / "run"
+    rng = random.Random(8)
+    kills = 0
+    for _ in range(6):
+        process = subprocess.Popen(
+            [*command, "--out", str(run), *options], env=env, stdout=subprocess.DEVNULL
+        )
+        time.sleep(rng.uniform(0.5, 4.0))
+        if process.poll() is None:
+            os.kill(process.pid, signal.SIGKILL)
+            kills += 1
+        process.wait()
+    subprocess.run([*command, "--out", str(run), *options], check=True, env=env)
+    assert kills >= 2
+    assert tables(run) == expected
+    records = read_records(run)
+    done = [r["key"] for r in records if r["type"] == "attempt"]
+    assert len(done) == len(set(done))  # no completed attempt was requested twice
+    trials = [r["key"] for r in records if r["type"] == "trial"]
+    assert len(trials) == len(set(trials)) == 24 * 4
