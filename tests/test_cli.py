@@ -583,7 +583,7 @@ def test_export_writes_a_glb_with_every_part(
     code, text, _ = run(capsys, "export", str(plan), "--out", str(out))
     assert code == 0 and f"wrote {out}" in text
     assert list(load_exported(out)) == [
-        "Body_1", "Axle_1", "Axle_2", "Wheel_1", "Wheel_2", "Wheel_3", "Wheel_4"
+        "Body_1", "Axle_1", "Axle_2", "Wheel_1", "Wheel_2", "Wheel_3", "Wheel_4", "Body_2"
     ]  # fmt: skip
     code, _, _ = run(capsys, "export", str(plan), "--out", str(tmp_path / "bus.stl"))
     assert code == 0 and (tmp_path / "bus.stl").stat().st_size > 0

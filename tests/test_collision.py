@@ -224,15 +224,16 @@ def test_bus_with_a_wheel_on_the_wrong_axle_end_collides() -> None:
 def test_bus_with_short_axles_has_its_wheels_in_the_body() -> None:
     def shorten(parts: dict[str, Any]) -> None:
         for name in ("Axle_1", "Axle_2"):
-            parts[name]["Available_obj"] = "rod_d10_l40"  # wheels at |y| 20..40, body |y| <= 50
+            parts[name]["Available_obj"] = "rod_d10_l40"  # wheels at |y| 20..40, body |y| <= 40
 
     report = check(_bus(shorten))
     assert [failure.details["parts"] for failure in report.failures] == [
         ["Body_1", f"Wheel_{i}"] for i in range(1, 5)
     ]
     for failure in report.failures:
-        assert failure.details["axis"] == "Y"
-        assert failure.details["depth_mm"] == pytest.approx(30.0, abs=1e-3)  # 50 - 20
+        # 20 mm deep along Y (40 - 20); the mesh method may find an equally short way out along
+        # another axis (19.5 mm), so only the depth is asserted, not its axis
+        assert failure.details["depth_mm"] == pytest.approx(20.0, abs=0.5 + 1e-3)
 
 
 def test_bus_with_axles_as_long_as_the_body_has_wheels_touching_it() -> None:

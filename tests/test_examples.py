@@ -45,7 +45,7 @@ def test_custom_validator_rejects_long_parts_and_is_removed_after(
     result = load("custom_validator").main()
     assert not result.ok
     assert set(result.codes) == {"format.part_too_long"}
-    assert "block_250x100x100 (250 mm)" in result.report.failures[0].message
+    assert "block_250x80x40 (250 mm)" in result.report.failures[0].message
     assert "lab.print_bed.v1" not in p2c.validators
 
 

@@ -70,7 +70,9 @@ def test_wheels_that_do_not_touch_the_ground_do_not_turn() -> None:
     bus = template("bus")
     for part in bus:
         if part["Name"].startswith("Wheel"):
-            part["Available_obj"] = "disc_d30_l10"  # radius 15 < the axle's 25 mm height
+            part["Available_obj"] = "disc_d30_l10"  # radius 15 < the axle's 20 mm height
+        for hole in part["Modifications"]:
+            hole["Align_z"] = "CENTER"  # axles at the body's mid-height, 20 mm above its bottom
     report = run(bus, "rolling")
     assert report.codes == ["physics.rolling.not_enough_rotation"]
     assert "'Wheel_1' 0.0" in report.failures[0].message

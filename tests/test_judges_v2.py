@@ -191,7 +191,7 @@ def test_craft_that_swerves_and_comes_back_fails() -> None:
 def test_body_dragging_on_the_ground_fails() -> None:
     bus = template("bus")
     bus.append(
-        {"Name": "Skid_1", "Available_obj": "board_120x120x15", "Orientation": [120, 120, 15],
+        {"Name": "Skid_1", "Available_obj": "beam_120x15x15", "Orientation": [120, 15, 15],
          "Connections": [{"to_part": "Body_1", **CENTRED_UNDER}]}
     )  # fmt: skip
     result = judged(bus, "rolling.v2")

@@ -136,7 +136,7 @@ def test_lengths_are_scaled_ten_times() -> None:
     bus_data = bus.make_data()
     points = np.vstack([_mesh_world_vertices(bus, bus_data, i) for i in bus.part_geoms["Body_1"]])
     assert np.ptp(points[:, 0]) == pytest.approx(2.5, abs=1e-5)
-    assert np.ptp(points[:, 2]) == pytest.approx(1.0, abs=1e-5)
+    assert np.ptp(points[:, 2]) == pytest.approx(0.4, abs=1e-5)  # 40 mm tall
 
 
 def test_cylinders_lie_along_their_axis() -> None:
@@ -144,10 +144,10 @@ def test_cylinders_lie_along_their_axis() -> None:
     data = bus.make_data()
     wheel = bus.model.geom("part:Wheel_1")
     assert wheel.type == mujoco.mjtGeom.mjGEOM_CYLINDER
-    assert np.allclose(wheel.size[:2], [0.4, 0.1])  # 80 mm diameter, 20 mm long
+    assert np.allclose(wheel.size[:2], [0.25, 0.1])  # 50 mm diameter, 20 mm long
     axis = data.geom_xmat[wheel.id].reshape(3, 3)[:, 2]  # the cylinder's local z in the world
     assert abs(axis[1]) == pytest.approx(1.0)
-    assert np.allclose(data.geom_xpos[wheel.id], [0.625, 0.7, 0.4])
+    assert np.allclose(data.geom_xpos[wheel.id], [0.625, 0.6, 0.25])
 
 
 def _mesh_world_vertices(craft: CraftModel, data: object, geom: int) -> np.ndarray:

@@ -84,9 +84,9 @@ def test_full_hole_position_size_and_centred_axle() -> None:
     hole = body.hole("Hole_1")
     assert hole is not None and hole.full and hole.axis == 1
     assert hole.diameter_mm == 11  # 10 mm axle + 2 x 0.5 mm clearance
-    assert hole.length_mm == 100
+    assert hole.length_mm == 80
     assert hole.center_mm[0] - body.center_mm[0] == 250 / 4  # FRONT: +e/4
-    assert hole.center_mm[2] - body.center_mm[2] == -100 / 4  # LOW: -e/4
+    assert hole.center_mm[2] - body.center_mm[2] == -40 / 4  # LOW: -e/4
     assert axle.center_mm == hole.center_mm  # coaxial and centred in a FULL hole
     assert hole.inserted_part == "Axle_1"
 
@@ -136,10 +136,11 @@ def test_insert_mismatch_names_the_parts_and_axes() -> None:
 
 def test_hole_breaks_out_of_a_cuboid_by_a_known_amount() -> None:
     parts = template("skateboard")
-    parts[1]["Modifications"][0]["Align_x"] = "FRONT"  # +20/4 = 5 mm off centre, r = 5.5 mm
+    assert parts[3]["Name"] == "Axle_1" and parts[1]["Modifications"][0]["Align_z"] == "LOW"
+    parts[3]["Available_obj"] = "rod_d15_l120"  # LOW: 30/4 = 7.5 mm under centre, r = 8 mm
     (failure,) = failures(parts)
     assert failure.code == "position.hole_breaks_out"
-    assert failure.details["breakout_mm"] == pytest.approx(0.5)  # 5 + 5.5 - 20 / 2
+    assert failure.details["breakout_mm"] == pytest.approx(0.5)  # 7.5 + 8 - 30 / 2
     assert "breaks out by 0.50 mm" in failure.message and "'Support_1'" in failure.message
 
 
@@ -205,7 +206,7 @@ def test_fixed_groups_are_the_rigid_bodies() -> None:
     assert sorted(map(sorted, bus.groups(fixed_only=True))) == [
         ["Axle_1", "Wheel_1", "Wheel_2"],
         ["Axle_2", "Wheel_3", "Wheel_4"],
-        ["Body_1"],
+        ["Body_1", "Body_2"],
     ]
 
 
@@ -220,5 +221,5 @@ def test_unvalidated_plan_is_a_usage_error() -> None:
 def test_assembly_json_round_trip_and_table() -> None:
     bus = placed(template("bus"))
     assert Assembly.model_validate_json(bus.to_json()) == bus
-    assert len(bus.to_records()) == 7 and bus.to_records()[0]["holes"] == 2
-    assert str(bus).startswith("Assembly of 7 parts, 250 x 160 x 115 mm")
+    assert len(bus.to_records()) == 8 and bus.to_records()[0]["holes"] == 2
+    assert str(bus).startswith("Assembly of 8 parts, 250 x 140 x 95 mm")
