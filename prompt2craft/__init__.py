@@ -123,6 +123,9 @@ _EXPORTS: dict[str, str] = {
     "function_tests": "prompt2craft.registry",
     "strategies": "prompt2craft.registry",
     "categories": "prompt2craft.registry",
+    "part_generators": "prompt2craft.registry",
+    "baseline": "prompt2craft.evaluation.baseline",
+    "BaselineResult": "prompt2craft.evaluation.baseline",
 }
 
 __all__ = ["__version__", *sorted(_EXPORTS)]

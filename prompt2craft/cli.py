@@ -431,6 +431,24 @@ def cmd_export(args: argparse.Namespace) -> int:
     return EXIT_OK if verdict.ok else EXIT_INVALID
 
 
+def cmd_baseline(args: argparse.Namespace) -> int:
+    """``prompt2craft baseline``: the mesh-fitting baseline on a part-segmented mesh."""
+    from prompt2craft.evaluation.baseline import baseline
+
+    result = baseline(
+        args.parts, category=args.category, scene=args.scene, frame=args.frame, scale=args.scale
+    )
+    written = result.save(args.out)
+    verdict = result.verdict
+    status = "passed" if verdict is not None and verdict.ok else "failed"
+    codes = ", ".join(verdict.codes) if verdict is not None and verdict.codes else "none"
+    print(
+        f"{len(result.primitives)} parts, scale {result.scale_mm_per_unit:g} mm/unit; "
+        f"craft {status} (failures: {codes}); wrote {', '.join(map(str, written.values()))}"
+    )
+    return EXIT_OK if verdict is not None and verdict.ok else EXIT_INVALID
+
+
 # ----------------------------------------------------------------------------------------- others
 
 
@@ -812,6 +830,24 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/report)")
     report.add_argument("--json", action="store_true", help="print Table I as JSON")
     report.set_defaults(handler=cmd_report)
+
+    base = commands.add_parser(
+        "baseline",
+        parents=[common],
+        help="fit a part-segmented mesh to scene objects (the paper's PartCrafter* baseline)",
+        description=(
+            "Read a GLB/glTF with a node per part or a folder of part meshes, fit each part to "
+            "a cuboid or cylinder, choose scene objects, infer connections, judge the plan and "
+            "write craft.json, craft.glb and baseline.json to --out. See docs/baseline.md."
+        ),
+    )
+    base.add_argument("parts", metavar="PARTS", help="GLB/glTF scene or folder of part meshes")
+    base.add_argument("--category", required=True, help="category (its function is tested)")
+    base.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    base.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    base.add_argument("--frame", choices=("auto", "craft", "gltf"), default="auto")
+    base.add_argument("--scale", type=float, help="mm per mesh unit (default: chosen)")
+    base.set_defaults(handler=cmd_baseline)
 
     return parser
 

@@ -605,6 +605,12 @@ categories: Registry[Any] = Registry(
 )
 """Object categories: a template plan plus heuristics and the target function."""
 
+part_generators: Registry[Any] = Registry(
+    "part_generators", builtin_modules=("prompt2craft.evaluation.baseline",)
+)
+"""Part generators (image-to-parts models in front of the mesh-fitting baseline): factories of
+callables ``generator(image_path) -> path`` of a part-segmented mesh (GLB/glTF or a folder)."""
+
 ALL_REGISTRIES: tuple[Registry[Any], ...] = (
     llm_backends,
     geometry_kernels,
@@ -612,4 +618,5 @@ ALL_REGISTRIES: tuple[Registry[Any], ...] = (
     function_tests,
     strategies,
     categories,
+    part_generators,
 )

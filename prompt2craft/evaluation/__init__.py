@@ -37,3 +37,12 @@ __all__ = [
     "sweep",
     "write_report",
 ]
+
+from prompt2craft.evaluation.baseline import (
+    BaselineResult,
+    Primitive,
+    baseline,
+    load_parts,
+)
+
+__all__ += ["BaselineResult", "Primitive", "baseline", "load_parts"]
