@@ -449,6 +449,25 @@ def cmd_baseline(args: argparse.Namespace) -> int:
     return EXIT_OK if verdict is not None and verdict.ok else EXIT_INVALID
 
 
+def cmd_similarity(args: argparse.Namespace) -> int:
+    """``prompt2craft similarity``: Chamfer, Hausdorff and F-score against a reference mesh."""
+    from prompt2craft.evaluation.similarity import similarity
+
+    measured = similarity(
+        args.craft,
+        args.reference,
+        align=args.align,
+        scene=_load_scene(args.scene) if args.scene else None,
+        n_points=args.points,
+        seed=args.seed,
+    )
+    if args.json:
+        _print_json(measured.model_dump(mode="json"))
+    else:
+        print(measured)
+    return EXIT_OK
+
+
 # ----------------------------------------------------------------------------------------- others
 
 
@@ -848,6 +867,33 @@ def build_parser() -> argparse.ArgumentParser:
     base.add_argument("--frame", choices=("auto", "craft", "gltf"), default="auto")
     base.add_argument("--scale", type=float, help="mm per mesh unit (default: chosen)")
     base.set_defaults(handler=cmd_baseline)
+
+    similar = commands.add_parser(
+        "similarity",
+        parents=[common],
+        help="Chamfer, Hausdorff and F-score@0.1 of a craft against a reference mesh",
+        description=(
+            "Compare a craft (a plan JSON or raw LLM answer, placed; or a mesh file: GLB, glTF, "
+            "OBJ, STL, PLY, OFF) with a reference mesh as the paper does: each mesh scaled so "
+            "its longest side is 2 about its bounding-box centre, surface samples on each, "
+            "nearest neighbours both ways. See docs/metrics.md."
+        ),
+    )
+    similar.add_argument("craft", metavar="CRAFT_OR_MESH", help="plan, LLM answer or mesh file")
+    similar.add_argument("reference", metavar="REFERENCE_MESH", help="reference mesh file")
+    similar.add_argument(
+        "--align",
+        choices=("none", "yaw4"),
+        default="none",
+        help="none: as placed (the paper); yaw4: best of four quarter turns about Z",
+    )
+    similar.add_argument(
+        "--points", type=_positive, default=100_000, help="samples per surface (default 100000)"
+    )
+    similar.add_argument("--seed", type=_seed, default=0, help="sampling seed (>= 0)")
+    similar.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    similar.add_argument("--json", action="store_true", help="print one JSON object")
+    similar.set_defaults(handler=cmd_similarity)
 
     return parser
 
