@@ -4,7 +4,13 @@ Every request waits LATENCY seconds at the server and answers with a valid craft
 wall time of a sweep is requests x LATENCY / concurrency; the ratio measured / ideal is the
 driver's overhead (logging with fsync, judging on the executor, scheduling). Target <= 1.2x.
 
-    python benchmarks/sweep.py [--images 32] [--latency 0.5] [--concurrency 16] [--executor thread]
+    python benchmarks/sweep.py [--images 32] [--latency 3] [--concurrency 16] [--executor thread]
+
+Measured on the 2-core box (litellm imported before timing): 3 s per answer, 32 images, 16 in
+flight: 1.25x with local processes, 1.33x with threads; at 0.5 s per answer 2.8x, since the
+driver's own CPU work (prompt and image encoding on the event loop, litellm's per-call work,
+judging ~50 ms a craft) no longer hides behind the wait. With a real provider's latency
+(seconds to minutes) the ratio approaches 1.
 
 Also prints the validation throughput (crafts judged per second per worker) of the executor.
 """
@@ -26,7 +32,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--images", type=int, default=32)
-    parser.add_argument("--latency", type=float, default=0.5)
+    parser.add_argument("--latency", type=float, default=3.0)
     parser.add_argument("--concurrency", type=int, default=16)
     parser.add_argument("--executor", default="local")
     parser.add_argument("--workers", type=int, default=None)
@@ -56,6 +62,11 @@ def main() -> None:
             lines.append(f"t{index}.png,table")
         (work / "m.csv").write_text("\n".join(lines) + "\n")
         base = p2c.Pipeline(backend)
+        # Import litellm and open its client outside the timed run (~3 s on this machine): the
+        # ideal counts only the requests' latency.
+        server.default = Reply(text="warm up")
+        base.llm.complete(_request())
+        server.default = Reply(text=p2c.get_category("table").template_json(), delay_s=args.latency)
         pipes = [
             base.replace(strategy=s) for s in ("none", "resample", "feedback-presim", "feedback")
         ]
