@@ -409,7 +409,9 @@ class _Axis:
     3. The other clusters are placed from a reference (the largest by volume, then the most
        parts, the most connections, the first name) outwards, layer by layer, each at the
        middle of the range that every constraint from the clusters already placed allows: a
-       shaft through several holes passes through all of them, centred; an empty range is a
+       shaft through several holes passes through all of them, centred. When that greedy
+       choice leaves a constraint unmet, any positions meeting them all are used instead
+       (Bellman-Ford on the difference constraints); only when none exist is the empty range a
        failure naming the millimetres missing.
     4. Threaded clusters go into the free stretches of their shaft, the parts lying on the
        shaft's line (overlapping its cross-section and touching or crossing its span) being the
@@ -539,11 +541,60 @@ class _Axis:
             component = self._component(start, core)
             reference = min(component, key=self.key.__getitem__)
             self.place[reference] = 0.0
+            self.pending: list[tuple[_Edge, float, Failure, _Edge]] = []
             layer = self._next_layer([reference], component)
             while layer:
                 for cluster in layer:  # each from the layers before it only
                     self._place_in_range(cluster)
                 layer = self._next_layer(layer, component)
+            if self.pending or self._violated(component):
+                # The layered choice is greedy: when it leaves a constraint unmet, look for any
+                # position that meets them all before reporting a failure.
+                solution = self._feasible(component, reference)
+                if solution is not None:
+                    self.place.update(solution)
+                    continue
+            for edge, missing, failure, other in self.pending:
+                self.problems.add(edge, missing, failure)
+                self.explained |= {id(edge), id(other)}
+
+    def _core_edges(self, component: set[int]) -> list[tuple[_Edge, int, int]]:
+        edges = []
+        for edge in self.slides:
+            first, second = self._between(edge)
+            if first != second and first in component and second in component:
+                edges.append((edge, first, second))
+        return edges
+
+    def _violated(self, component: set[int]) -> bool:
+        for edge, _, _ in self._core_edges(component):
+            first, second = edge.names
+            gap = abs(self.position(first) - self.position(second)) - edge.slack
+            if gap > self.tolerance:
+                return True
+        return False
+
+    def _feasible(self, component: set[int], reference: int) -> dict[int, float] | None:
+        """Positions of ``component``'s clusters meeting every sliding constraint among them
+        (Bellman-Ford on the difference constraints), or None when none exist."""
+        arcs: list[tuple[int, int, float]] = []  # X[to] <= X[frm] + weight
+        for edge, first, second in self._core_edges(component):
+            part, host = edge.names
+            base = self.offset_in[host] - self.offset_in[part]  # X_first - X_second, centred
+            low, high = base - edge.slack, base + edge.slack
+            arcs.append((second, first, high))
+            arcs.append((first, second, -low))
+        distance = dict.fromkeys(component, 0.0)
+        for _ in range(len(component)):
+            changed = False
+            for frm, to, weight in arcs:
+                if distance[frm] + weight < distance[to] - 1e-9:  # float noise is no cycle
+                    distance[to] = distance[frm] + weight
+                    changed = True
+            if not changed:
+                shift = distance[reference]
+                return {cluster: value - shift for cluster, value in distance.items()}
+        return None
 
     def _component(self, start: int, core: list[int]) -> set[int]:
         allowed = set(core)
@@ -593,8 +644,7 @@ class _Axis:
             assert low_edge is not None and high_edge is not None
             missing = low - high
             failure = _slide_failure(high_edge, self.axis, missing, other=low_edge)
-            self.problems.add(high_edge, missing, failure)
-            self.explained |= {id(low_edge), id(high_edge)}
+            self.pending.append((high_edge, missing, failure, low_edge))
         self.place[cluster] = (low + high) / 2
 
     def thread(self, centers: dict[str, list[float]]) -> None:

@@ -210,3 +210,27 @@ def test_an_inserted_part_shorter_than_its_hole_stays_inside_it() -> None:
     )
     placed = poses([tube, pin])
     assert placed["Pin_1"] == placed["Tube_1"]  # centred: the middle of where it may slide
+
+
+def test_positions_are_found_when_the_layered_choice_is_not_enough() -> None:
+    """Centring the long shaft T in the body leaves no room for the linked pair C-D; sliding T
+    along its hole does: placement must find that position, not report a failure."""
+    holes = [hole_y(name="Hole_1"), hole_y(name="Hole_2")]
+    parts = [
+        part("Body_1", "block_250x100x100", [250, 100, 100], holes=holes, function=True),
+        part("Shaft_1", "rod_d10_l100", "LEFT_RIGHT",
+             [inserted("Body_1", "Hole_1"), inserted("Collar_1")]),
+        part("Shaft_2", "rod_d10_l250", "LEFT_RIGHT",
+             [inserted("Body_1", "Hole_2"), inserted("Sleeve_1")]),
+        part("Collar_1", "plate_60x40x10", [40, 10, 60], holes=[hole_y()],
+             connections=[surface("Sleeve_1", "RIGHT", align_x="CENTER", align_z="CENTER")]),
+        part("Sleeve_1", "beam_200x40x20", [40, 200, 20], holes=[hole_y()]),
+    ]  # fmt: skip
+    placed = poses(parts)
+    body, collar, sleeve = (placed[n][1] for n in ("Body_1", "Collar_1", "Sleeve_1"))
+    shaft_1, shaft_2 = placed["Shaft_1"][1], placed["Shaft_2"][1]
+    assert collar - sleeve == pytest.approx(105)  # the Surface contact holds
+    assert shaft_1 == pytest.approx(body)  # a 100 mm shaft in a 100 mm body cannot slide
+    assert abs(collar - shaft_1) <= 45 + 1e-6  # Shaft_1 passes through Collar_1
+    assert abs(sleeve - shaft_2) <= 25 + 1e-6  # Shaft_2 passes through Sleeve_1
+    assert abs(shaft_2 - body) <= 75 + 1e-6  # and through the body
