@@ -552,6 +552,7 @@ validators: Registry[Any] = Registry(
         "prompt2craft.position.connectivity",
         "prompt2craft.position.collision",
         "prompt2craft.position.contacts",
+        "prompt2craft.position.clearance",
     ),
     check=_check_validator,
 )

@@ -99,7 +99,8 @@ def _broken_format_context() -> ValidationContext:
 
 def _broken_position_context() -> ValidationContext:
     """An assembly broken in every way the position validators can see: overlapping parts, a
-    declared contact with a gap, a part outside its hole, and a part connected to nothing."""
+    declared contact with a gap, a part outside its hole, a part connected to nothing, and
+    unconnected parts 0.5 mm apart."""
     hole = HoleCut(
         name="Hole_1", axis=2, full=True, entry_face=p2c.Face.TOP, center_mm=(100, 0, 10),
         length_mm=20, diameter_mm=11, inserted_part="Pin_1",
@@ -115,6 +116,7 @@ def _broken_position_context() -> ValidationContext:
         box("Host_1", (100, 0, 10), holes=(hole,)),
         pin,  # 30 mm beside its hole
         box("Alone_1", (0, -200, 10)),
+        box("Near_1", (0, -200, 30.5)),  # 0.5 mm above Alone_1, connected to nothing
     )
     surface = {"contact_type": p2c.ContactType.SURFACE, "fixed": True}
     connections = (
@@ -144,7 +146,9 @@ def test_validator_passes_every_shipped_template(name: str) -> None:
 def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> None:
     from prompt2craft.plan.parse import FORMAT_CODES
 
-    validator = p2c.validators.build(name)
+    # an advisory validator (warnings by default) is judged in its failing mode
+    advisory = getattr(p2c.validators.get(name), "advisory", False)
+    validator = p2c.validators.build({"type": name, "fail": True} if advisory else name)
     if validator.stage == "format":
         context = _broken_format_context()
     else:
