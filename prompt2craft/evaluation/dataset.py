@@ -1,10 +1,11 @@
 """Datasets for sweeps: a manifest (CSV or JSON) or a folder ``CATEGORY/*.png``.
 
 A manifest has one row per image with the columns ``image`` and ``category`` and optionally
-``function`` (default: the category's), ``reference`` (a mesh to compare the craft against) and
-``id``. Paths are relative to the manifest. A row without an ``id`` gets one from its image's
-content (the first 12 hex digits of its SHA-256), never from its position, so reordering or
-extending a manifest never renames a sample. Every error names the row and the column.
+``function`` (default: the category's), ``reference`` (a mesh to compare the craft against),
+``parts`` (a part-segmented mesh, file or folder, for the mesh-fitting baseline's column of
+Table II) and ``id``. Paths are relative to the manifest. A row without an ``id`` gets one from
+its image's content (the first 12 hex digits of its SHA-256), never from its position, so
+reordering or extending a manifest never renames a sample. Every error names the row and the column.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import Any
 
 from prompt2craft.errors import ConfigurationError
 
-COLUMNS = ("id", "image", "category", "function", "reference")
+COLUMNS = ("id", "image", "category", "function", "reference", "parts")
 """The manifest's columns (``image`` and ``category`` are required)."""
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp")
@@ -50,6 +51,8 @@ class Sample:
         category: The object category (a registered category name).
         function: The target function, or None for the category's.
         reference: A reference mesh file (absolute), or None.
+        parts: A part-segmented mesh (a file or a folder of part meshes, absolute) for the
+            baseline (``prompt2craft.evaluation.baseline``), or None.
         row: Where it came from (``"row 3"`` of a manifest, or the file of a folder dataset).
     """
 
@@ -58,17 +61,22 @@ class Sample:
     category: str
     function: str | None = None
     reference: Path | None = None
+    parts: Path | None = None
     row: str = ""
 
     def to_record(self) -> dict[str, Any]:
-        """The sample as plain data (paths as strings)."""
-        return {
+        """The sample as plain data (paths as strings); ``parts`` only when given, so the
+        records (and a sweep's header) of datasets without part meshes are unchanged."""
+        record: dict[str, Any] = {
             "id": self.id,
             "image": str(self.image),
             "category": self.category,
             "function": self.function,
             "reference": str(self.reference) if self.reference is not None else None,
         }
+        if self.parts is not None:
+            record["parts"] = str(self.parts)
+        return record
 
 
 @dataclass(frozen=True)
@@ -239,6 +247,11 @@ def _sample(row: dict[str, Any], where: str, base: Path, path: Path) -> Sample:
         reference = _file(base, row["reference"])
         if not reference.is_file():
             raise fail("reference", f"no such file {reference}")
+    parts = None
+    if row.get("parts"):
+        parts = _file(base, row["parts"])
+        if not parts.exists():
+            raise fail("parts", f"no such file or folder {parts}")
     given = row.get("id") or None
     if given is not None and not _ID_PATTERN.match(given):
         raise fail("id", f"{given!r} is not a valid id (letters, digits, '.', '_', '-')")
@@ -248,6 +261,7 @@ def _sample(row: dict[str, Any], where: str, base: Path, path: Path) -> Sample:
         category=category,
         function=function,
         reference=reference,
+        parts=parts,
         row=where,
     )
 

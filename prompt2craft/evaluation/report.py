@@ -98,9 +98,10 @@ class Report:
                 "",
                 "Successful crafts of the best pipeline against the reference meshes; each mesh "
                 "normalised independently (centred, longest bounding-box side 2); "
-                f"{SIMILARITY_POINTS} surface samples per mesh; F-score at 0.1.",
+                f"{SIMILARITY_POINTS} surface samples per mesh; F-score at 0.1. `baseline *` "
+                "(when the dataset gives part meshes): the mesh-fitting baseline's placed crafts.",
                 "",
-                _markdown_table(self.table2),
+                _markdown_table(self.table2, digits=4),
                 "",
             ]
         if self.notes:
@@ -182,11 +183,10 @@ def report(
     if len(frame) < expected:
         notes.append(f"{expected - len(frame)} of {expected} trials have not finished yet")
     table2 = None
-    references = {
-        s["id"]: s["reference"] for s in header["dataset"]["samples"] if s.get("reference")
-    }
+    samples = header["dataset"]["samples"]
+    references = [s for s in samples if s.get("reference")]
     if references and similarity:
-        table2 = _table2(frame, names, references, attempts, similarity_points)
+        table2 = _table2(frame, names, samples, attempts, similarity_points)
     elif references:
         notes.append("Table II skipped (similarity=False)")
     else:
@@ -282,19 +282,21 @@ def _table3(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
 def _table2(
     frame: pandas.DataFrame,
     names: list[str],
-    references: dict[str, str],
+    samples: list[dict[str, Any]],
     attempts: dict[str, dict[str, Any]],
     points: int,
 ) -> pandas.DataFrame:
-    import pandas
-
+    """Mean similarity per category of the best pipeline's successful crafts, and (for samples
+    with ``parts``) of the mesh-fitting baseline's placed crafts, against the references."""
     from prompt2craft.evaluation.metrics import craft_similarity
     from prompt2craft.pipeline.verdict import Verdict
 
+    references = {s["id"]: s["reference"] for s in samples if s.get("reference")}
     rates = {n: frame[frame["name"] == n]["ok"].mean() for n in names}
     best = max(names, key=lambda n: (rates[n], -names.index(n)))
     chosen = frame[(frame["name"] == best) & frame["ok"] & frame["sample"].isin(references)]
-    values = []
+    metrics = ["chamfer", "hausdorff", "fscore"]
+    ours = []
     for row in chosen.itertuples():
         record = attempts.get(row.last_key)
         if record is None:
@@ -303,27 +305,43 @@ def _table2(
         if verdict.assembly is None:
             continue
         result = craft_similarity(verdict.assembly, references[row.sample], n_points=points)
-        values.append(
-            {
-                "category": row.category,
-                "chamfer": result.chamfer,
-                "hausdorff": result.hausdorff,
-                "fscore": result.fscore,
-            }
-        )
-    data = pandas.DataFrame(values, columns=["category", "chamfer", "hausdorff", "fscore"])
-    table = data.groupby("category", sort=True).agg(
-        n=("chamfer", "size"),
-        chamfer=("chamfer", "mean"),
-        hausdorff=("hausdorff", "mean"),
-        fscore=("fscore", "mean"),
-    )
-    table = table.reset_index()
+        ours.append({"category": row.category, **{m: getattr(result, m) for m in metrics}})
+    table = _mean_by_category(ours, metrics)
     table.insert(1, "pipeline", best)
-    return table
+    with_parts = [s for s in samples if s.get("reference") and s.get("parts")]
+    if with_parts:
+        from prompt2craft.evaluation.baseline import baseline
+
+        theirs = []
+        for sample in sorted(with_parts, key=lambda s: str(s["id"])):
+            made = baseline(sample["parts"], category=sample["category"], judge=True)
+            if made.verdict is None or made.verdict.assembly is None:
+                continue  # the baseline's plan could not be placed: no craft to compare
+            result = craft_similarity(made.verdict.assembly, sample["reference"], n_points=points)
+            theirs.append(
+                {"category": sample["category"], **{m: getattr(result, m) for m in metrics}}
+            )
+        other = _mean_by_category(theirs, metrics)
+        other.columns = ["category", *[f"baseline {c}" for c in other.columns[1:]]]
+        table = table.merge(other, on="category", how="outer", sort=True)
+        table["pipeline"] = table["pipeline"].fillna(best)
+        for column in ("n", "baseline n"):
+            table[column] = table[column].fillna(0).astype(int)
+    table["normalization"] = "longest_side_2"
+    return table.reset_index(drop=True)
 
 
-def _markdown_table(frame: pandas.DataFrame) -> str:
+def _mean_by_category(values: list[dict[str, Any]], metrics: list[str]) -> pandas.DataFrame:
+    import pandas
+
+    data = pandas.DataFrame(values, columns=["category", *metrics])
+    table = data.groupby("category", sort=True).agg(
+        n=("chamfer", "size"), **{m: (m, "mean") for m in metrics}
+    )
+    return table.reset_index()
+
+
+def _markdown_table(frame: pandas.DataFrame, digits: int = 1) -> str:
     columns = list(frame.columns)
     lines = [
         "| " + " | ".join(str(c) for c in columns) + " |",
@@ -333,7 +351,7 @@ def _markdown_table(frame: pandas.DataFrame) -> str:
         cells = []
         for value in values:
             if isinstance(value, float):
-                cells.append("" if value != value else f"{value:.1f}")
+                cells.append("" if value != value else f"{value:.{digits}f}")
             else:
                 cells.append(str(value))
         lines.append("| " + " | ".join(cells) + " |")
