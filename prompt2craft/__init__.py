@@ -110,6 +110,8 @@ _EXPORTS: dict[str, str] = {
     "Strategy": "prompt2craft.pipeline.strategies",
     "Turn": "prompt2craft.pipeline.strategies",
     "CachedBackend": "prompt2craft.pipeline.cache",
+    "repair": "prompt2craft.pipeline.repair",
+    "RepairResult": "prompt2craft.pipeline.repair",
     # validation and registries
     "Validator": "prompt2craft.validation",
     "ValidationContext": "prompt2craft.validation",
@@ -185,6 +187,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from prompt2craft.pipeline.cache import CachedBackend
     from prompt2craft.pipeline.judge import Judge, judge
     from prompt2craft.pipeline.pipeline import Pipeline
+    from prompt2craft.pipeline.repair import RepairResult, repair
     from prompt2craft.pipeline.result import Attempt, CraftResult
     from prompt2craft.pipeline.strategies import Strategy, Turn
     from prompt2craft.pipeline.verdict import Verdict

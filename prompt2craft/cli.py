@@ -449,6 +449,31 @@ def cmd_baseline(args: argparse.Namespace) -> int:
     return EXIT_OK if verdict is not None and verdict.ok else EXIT_INVALID
 
 
+def cmd_repair(args: argparse.Namespace) -> int:
+    """``prompt2craft repair``: a failure-guided search for a few edits that make a plan pass."""
+    from prompt2craft.pipeline.repair import repair
+
+    test = _function_name(args.function)
+    found = repair(
+        _read_input(args.file),
+        function_test=test,
+        scene=_load_scene(args.scene),
+        budget_s=args.budget,
+        max_edits=args.max_edits,
+        seed=args.seed,
+    )
+    if args.out is not None and found.plan is not None:
+        _write_output(found.plan.to_json(), args.out)
+    if args.json:
+        _print_json(
+            found.model_dump(mode="json", exclude={"verdict"})
+            | {"verdict": validation_json(found.verdict, args.file)}
+        )
+    else:
+        print(found)
+    return EXIT_OK if found.ok else EXIT_INVALID
+
+
 def cmd_similarity(args: argparse.Namespace) -> int:
     """``prompt2craft similarity``: Chamfer, Hausdorff and F-score against a reference mesh."""
     from prompt2craft.evaluation.similarity import similarity
@@ -867,6 +892,28 @@ def build_parser() -> argparse.ArgumentParser:
     base.add_argument("--frame", choices=("auto", "craft", "gltf"), default="auto")
     base.add_argument("--scale", type=float, help="mm per mesh unit (default: chosen)")
     base.set_defaults(handler=cmd_baseline)
+
+    mend = commands.add_parser(
+        "repair",
+        parents=[common],
+        help="search for a few small edits that make a failed plan pass every stage",
+        description=(
+            "Repair a plan or raw LLM answer locally, before any re-prompt: a search over small "
+            "edits (a contact face or alignment, an orientation, the nearest object, a hole "
+            "moved to the centre, a joint type, a dropped part) guided by the failures, with "
+            "the stages as the judge. Exit 0 when the returned plan passes, 1 when no repair "
+            "was found within the budget. --out writes the repaired plan (replaced if it exists)."
+        ),
+    )
+    mend.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    mend.add_argument("--function", metavar="TEST", help="physics function test (default: none)")
+    mend.add_argument("--budget", type=float, default=2.0, help="search time budget, s (2)")
+    mend.add_argument("--max-edits", type=_positive, default=2, help="edits combined (2)")
+    mend.add_argument("--seed", type=_seed, default=0, help="seed of the function test (>= 0)")
+    mend.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    mend.add_argument("--out", metavar="FILE", help="write the repaired plan (paper JSON)")
+    mend.add_argument("--json", action="store_true", help="print one JSON object")
+    mend.set_defaults(handler=cmd_repair)
 
     similar = commands.add_parser(
         "similarity",

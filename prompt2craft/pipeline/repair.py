@@ -1,0 +1,432 @@
+"""``repair``: a failure-guided local search for a few small edits that make a failed plan pass.
+
+The stages are the oracle (format, position, then physics for candidates that get that far). The
+failures point at what to edit: the colliding pair, the part of an inconsistent cycle, the hole
+that breaks out, the part that touched the ground, the joint that separated, the wheels that did
+not turn. Candidates are judged breadth-first by number of edits (fewest first), in the order the
+edits are generated (failure by failure as reported, then part name, then field), so the result
+is deterministic.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict
+
+from prompt2craft.errors import ConfigurationError
+from prompt2craft.pipeline.judge import Judge
+from prompt2craft.pipeline.verdict import Verdict
+from prompt2craft.plan.models import CraftPlan
+
+Parts = list[dict[str, Any]]
+
+FACES = ("TOP", "BOTTOM", "LEFT", "RIGHT", "FRONT", "BACK")
+ALIGN = {
+    "align_x": ("FRONT", "CENTER", "BACK"),
+    "align_y": ("LEFT", "CENTER", "RIGHT"),
+    "align_z": ("TOP", "CENTER", "BOTTOM"),
+}
+AXES = ("FRONT_BACK", "LEFT_RIGHT", "TOP_BOTTOM")
+FACE_AXIS = {"FRONT": 0, "BACK": 0, "LEFT": 1, "RIGHT": 1, "TOP": 2, "BOTTOM": 2}
+
+
+@dataclass(frozen=True)
+class Edit:
+    """One small change of a plan (paper JSON), described in words."""
+
+    description: str
+    change: Callable[[Parts], None]
+
+    def applied(self, parts: Parts) -> Parts:
+        changed = copy.deepcopy(parts)
+        self.change(changed)
+        return changed
+
+
+class RepairResult(BaseModel):
+    """What ``repair`` found.
+
+    Attributes:
+        ok: True when the returned plan passes every stage.
+        outcome: ``"passed already"``, ``"repaired"``, ``"no repair within budget"`` or
+            ``"nothing to repair"`` (the answer holds no plan: format failures are re-prompted,
+            not repaired).
+        plan: The repaired plan (or the original when it passed already); None otherwise.
+        edits: The edits, in words, in the order applied.
+        candidates: Candidate plans judged.
+        elapsed_s: Wall time of the search (s).
+        verdict: The verdict of ``plan`` (or of the original answer when nothing was found).
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    ok: bool
+    outcome: str
+    plan: CraftPlan | None
+    edits: tuple[str, ...] = ()
+    candidates: int = 0
+    elapsed_s: float = 0.0
+    verdict: Verdict
+
+    def __str__(self) -> str:
+        head = f"{self.outcome}: {len(self.edits)} edit(s), {self.candidates} candidate(s) judged"
+        lines = [f"{head} in {self.elapsed_s:.2f} s"]
+        lines += [f"  - {edit}" for edit in self.edits]
+        if not self.ok:
+            lines.append(f"  {self.verdict.summary()}")
+        return "\n".join(lines)
+
+
+def repair(
+    answer: Any,
+    *,
+    category: Any = None,
+    function: str | None = None,
+    function_test: Any = None,
+    scene: Any = None,
+    validators: Any = None,
+    budget_s: float = 2.0,
+    max_edits: int = 2,
+    seed: int = 0,
+) -> RepairResult:
+    """Search the neighbourhood of a failed plan for a few edits that make it pass.
+
+    Args:
+        answer: A raw answer, parsed JSON or a ``CraftPlan`` (as ``judge`` takes).
+        category, function, function_test, scene, validators: As for ``judge``.
+        budget_s: Wall-time budget of the search (s); the result says when it ran out.
+        max_edits: The most edits combined in one candidate.
+        seed: The physics tests' seed.
+
+    Edits (each guided by a failure, never blind enumeration): a Surface connection's
+    ``to_face`` or one ``align_*`` token; a cuboid's orientation permuted or a cylinder's axis
+    turned; an object swapped for the nearest one of the same shape in the scene; a hole moved
+    to the CENTER of its face; a joint toggled between FIXED and NON_FIXED where the failure
+    points at it; a part dropped that is not an ``exec_function`` part and whose removal keeps
+    the plan connected.
+    """
+    if not isinstance(budget_s, int | float) or not 0 < budget_s < float("inf"):
+        raise ConfigurationError(
+            f"repair budget_s must be a number of seconds > 0, got {budget_s!r}"
+        )
+    if isinstance(max_edits, bool) or not isinstance(max_edits, int) or max_edits < 1:
+        raise ConfigurationError(f"repair max_edits must be a whole number >= 1, got {max_edits!r}")
+    start = time.perf_counter()
+    judge = Judge.create(
+        category=category,
+        function=function,
+        function_test=function_test,
+        scene=scene,
+        validators=validators,
+    )
+    original = judge(answer, seed=seed)
+    if original.ok:
+        return RepairResult(
+            ok=True, outcome="passed already", plan=original.plan, verdict=original,
+            elapsed_s=time.perf_counter() - start,
+        )  # fmt: skip
+    if original.plan is None:
+        return RepairResult(
+            ok=False, outcome="nothing to repair", plan=None, verdict=original,
+            elapsed_s=time.perf_counter() - start,
+        )  # fmt: skip
+    parts: Parts = json.loads(original.plan.to_json())
+    seen = {_key(parts)}
+    frontier: list[tuple[Parts, tuple[str, ...], Verdict]] = [(parts, (), original)]
+    judged = 0
+    for _depth in range(max_edits):
+        following: list[tuple[Parts, tuple[str, ...], Verdict]] = []
+        for current, done, verdict in frontier:
+            for edit in _edits(current, verdict, judge):
+                if time.perf_counter() - start > budget_s:
+                    return _give_up(original, judged, start)
+                candidate = edit.applied(current)
+                key = _key(candidate)
+                if key in seen:
+                    continue
+                seen.add(key)
+                judged += 1
+                result = judge(candidate, seed=seed)
+                edits = (*done, edit.description)
+                if result.ok:
+                    return RepairResult(
+                        ok=True, outcome="repaired", plan=result.plan, edits=edits,
+                        candidates=judged, elapsed_s=time.perf_counter() - start, verdict=result,
+                    )  # fmt: skip
+                if result.plan is not None and _score(result) >= _score(verdict):
+                    following.append((candidate, edits, result))
+        following.sort(key=lambda item: _score(item[2]), reverse=True)  # stable on ties
+        frontier = following[:8]
+    return _give_up(original, judged, start)
+
+
+def _give_up(original: Verdict, judged: int, start: float) -> RepairResult:
+    return RepairResult(
+        ok=False, outcome="no repair within budget", plan=None, candidates=judged,
+        elapsed_s=time.perf_counter() - start, verdict=original,
+    )  # fmt: skip
+
+
+def _key(parts: Parts) -> str:
+    return json.dumps(parts, sort_keys=True)
+
+
+def _score(verdict: Verdict) -> tuple[int, int]:
+    return verdict.stage_reached, -len(verdict.failures)
+
+
+# ----------------------------------------------------------------------------------------- edits
+
+
+def _edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
+    """Edits guided by the verdict's failures, in the order the failures were reported."""
+    by_name = {part["Name"]: part for part in parts}
+    exec_parts = sorted(name for name, part in by_name.items() if part.get("exec_function"))
+    for failure in verdict.failures:
+        details = failure.details
+        named = [n for n in _names(details) if n in by_name]
+        code = failure.code
+        if code == "position.insert_mismatch" and details.get("part") in by_name:
+            yield from _turn_cylinder(by_name[details["part"]], details.get("hole_axis"))
+        if code == "position.hole_breaks_out":
+            yield from _center_hole(by_name.get(details.get("host", "")), details.get("hole"))
+        if code == "physics.separated":
+            yield from _toggle_between(named, by_name, to_fixed=True)
+        if code == "physics.rolling.not_enough_rotation":
+            yield from _free_wheels(exec_parts, by_name)
+        for name in sorted(named):
+            yield from _move(by_name[name])
+            yield from _swap(by_name[name], judge)
+            yield from _reorient(by_name[name])
+        for name in sorted(named):
+            if name not in exec_parts:
+                yield from _drop(name, parts)
+
+
+def _names(details: dict[str, Any]) -> list[str]:
+    names = list(details.get("parts") or [])
+    for key in ("part", "to_part", "host"):
+        if isinstance(details.get(key), str):
+            names.append(details[key])
+    return [n for n in names if isinstance(n, str)]
+
+
+def _set(name: str, index: int, field: str, value: Any) -> Callable[[Parts], None]:
+    def change(parts: Parts) -> None:
+        part = next(p for p in parts if p["Name"] == name)
+        part["Connections"][index][field] = value
+
+    return change
+
+
+def _move(part: dict[str, Any]) -> Iterator[Edit]:
+    """Each other ``to_face`` and ``align_*`` token of each of its Surface connections."""
+    name = part["Name"]
+    for index, connection in enumerate(part.get("Connections", [])):
+        if connection.get("contact_type") != "Surface":
+            continue
+        target = connection.get("to_part")
+        for field, tokens in ALIGN.items():
+            if field not in connection:
+                continue
+            for token in tokens:
+                if token != connection[field]:
+                    yield Edit(
+                        f"{name}: {field} of its contact with {target} {connection[field]} -> "
+                        f"{token}",
+                        _set(name, index, field, token),
+                    )
+        for face in FACES:
+            if face != connection.get("to_face"):
+                yield Edit(
+                    f"{name}: to_face of its contact with {target} {connection['to_face']} -> "
+                    f"{face}",
+                    _face(name, index, face),
+                )
+
+
+def _face(name: str, index: int, face: str) -> Callable[[Parts], None]:
+    """A new contact face; the align key on the new face's axis moves to the old one's."""
+
+    def change(parts: Parts) -> None:
+        connection = next(p for p in parts if p["Name"] == name)["Connections"][index]
+        old = connection.get("to_face")
+        connection["to_face"] = face
+        new_key = f"align_{'xyz'[FACE_AXIS[face]]}"
+        if old in FACE_AXIS and new_key in connection:
+            del connection[new_key]
+            old_key = f"align_{'xyz'[FACE_AXIS[old]]}"
+            connection.setdefault(old_key, "CENTER")
+
+    return change
+
+
+def _swap(part: dict[str, Any], judge: Judge) -> Iterator[Edit]:
+    """The two nearest objects of the same shape (log-ratio of sorted dimensions)."""
+    import math
+
+    scene = judge.scene
+    current = scene.get(part["Available_obj"])
+    if current is None:
+        return
+    dims = sorted(current.dimensions, reverse=True)
+    same = [obj for obj in scene.objects if obj.shape == current.shape and obj.name != current.name]
+
+    def distance(obj: Any) -> float:
+        other = sorted(obj.dimensions, reverse=True)
+        return sum(abs(math.log(a / b)) for a, b in zip(dims, other, strict=True))
+
+    for obj in sorted(same, key=lambda o: (distance(o), o.name))[:2]:
+        yield Edit(
+            f"{part['Name']}: object {current.name} -> {obj.name}",
+            _object(part["Name"], obj, current.shape),
+        )
+
+
+def _object(name: str, obj: Any, shape: str) -> Callable[[Parts], None]:
+    def change(parts: Parts) -> None:
+        part = next(p for p in parts if p["Name"] == name)
+        part["Available_obj"] = obj.name
+        if shape == "cuboid":  # the same axis order: the longest edge where it was
+            old = part["Orientation"]
+            order = sorted(range(3), key=lambda i: -old[i])
+            new = [0.0, 0.0, 0.0]
+            for rank, axis in enumerate(order):
+                new[axis] = sorted(obj.dimensions, reverse=True)[rank]
+            part["Orientation"] = new
+
+    return change
+
+
+def _reorient(part: dict[str, Any]) -> Iterator[Edit]:
+    orientation = part["Orientation"]
+    name = part["Name"]
+    if isinstance(orientation, str):
+        for axis in AXES:
+            if axis != orientation:
+                yield Edit(f"{name}: axis {orientation} -> {axis}", _orient(name, axis))
+        return
+    a, b, c = orientation
+    for permuted in ([a, c, b], [b, a, c], [c, b, a]):
+        if permuted != list(orientation):
+            yield Edit(
+                f"{name}: orientation {list(orientation)} -> {permuted}", _orient(name, permuted)
+            )
+
+
+def _orient(name: str, value: Any) -> Callable[[Parts], None]:
+    def change(parts: Parts) -> None:
+        next(p for p in parts if p["Name"] == name)["Orientation"] = value
+
+    return change
+
+
+def _turn_cylinder(part: dict[str, Any], hole_axis: Any) -> Iterator[Edit]:
+    index = "XYZ".index(hole_axis) if hole_axis in ("X", "Y", "Z") else None
+    if index is not None and isinstance(part["Orientation"], str):
+        yield Edit(
+            f"{part['Name']}: axis {part['Orientation']} -> {AXES[index]} (along its hole)",
+            _orient(part["Name"], AXES[index]),
+        )
+
+
+def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[Edit]:
+    if host is None:
+        return
+    for index, modification in enumerate(host.get("Modifications", [])):
+        if modification.get("Name") != hole:
+            continue
+        for key in ("Align_x", "Align_y", "Align_z"):
+            value = modification.get(key, "")
+            if "_" not in value and value != "CENTER":
+                yield Edit(
+                    f"{host['Name']}: {key} of {hole} {value} -> CENTER",
+                    _hole(host["Name"], index, key),
+                )
+
+
+def _hole(name: str, index: int, key: str) -> Callable[[Parts], None]:
+    def change(parts: Parts) -> None:
+        next(p for p in parts if p["Name"] == name)["Modifications"][index][key] = "CENTER"
+
+    return change
+
+
+def _toggle_between(names: list[str], by_name: dict[str, Any], *, to_fixed: bool) -> Iterator[Edit]:
+    wanted = "FIXED" if to_fixed else "NON_FIXED"
+    for name in sorted(names):
+        for index, connection in enumerate(by_name[name].get("Connections", [])):
+            if connection.get("to_part") in names and connection.get("type") != wanted:
+                yield Edit(
+                    f"{name}: joint with {connection['to_part']} {connection.get('type')} -> "
+                    f"{wanted}",
+                    _set(name, index, "type", wanted),
+                )
+
+
+def _free_wheels(wheels: list[str], by_name: dict[str, Any]) -> Iterator[Edit]:
+    """FIXED connections of the wheels and of the parts fixed to them, made NON_FIXED (one at a
+    time): a wheel glued to the body cannot turn."""
+    group = set(wheels)
+    for name, part in by_name.items():
+        for connection in part.get("Connections", []):
+            if connection.get("type") == "FIXED" and (
+                name in wheels or connection.get("to_part") in wheels
+            ):
+                group |= {name, connection.get("to_part")}
+    for name in sorted(n for n in group if n in by_name):
+        for index, connection in enumerate(by_name[name].get("Connections", [])):
+            if connection.get("type") == "FIXED" and (
+                connection.get("contact_type") == "Inserted" or name in wheels
+            ):
+                yield Edit(
+                    f"{name}: joint with {connection['to_part']} FIXED -> NON_FIXED",
+                    _set(name, index, "type", "NON_FIXED"),
+                )
+
+
+def _drop(name: str, parts: Parts) -> Iterator[Edit]:
+    others = [p for p in parts if p["Name"] != name]
+    if not others:
+        return
+    links = {
+        frozenset((p["Name"], c.get("to_part")))
+        for p in others
+        for c in p.get("Connections", [])
+        if c.get("to_part") != name
+    }
+    names = {p["Name"] for p in others}
+    reached, queue = {next(iter(sorted(names)))}, [next(iter(sorted(names)))]
+    while queue:
+        current = queue.pop()
+        for link in links:
+            if current in link:
+                for other in link - {current}:
+                    if other in names and other not in reached:
+                        reached.add(other)
+                        queue.append(other)
+    if reached != names:
+        return
+
+    dropped = next(p for p in parts if p["Name"] == name)
+    emptied = {  # the holes the dropped part was inserted into go with it
+        (c.get("to_part"), c.get("to_modification"))
+        for c in dropped.get("Connections", [])
+        if c.get("contact_type") == "Inserted"
+    }
+
+    def change(parts: Parts) -> None:
+        parts[:] = [p for p in parts if p["Name"] != name]
+        for p in parts:
+            p["Connections"] = [c for c in p.get("Connections", []) if c.get("to_part") != name]
+            p["Modifications"] = [
+                m for m in p.get("Modifications", []) if (p["Name"], m.get("Name")) not in emptied
+            ]
+
+    yield Edit(f"drop {name} (not a function part; the rest stays connected)", change)
