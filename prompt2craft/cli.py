@@ -348,6 +348,8 @@ def _generate_json(result: CraftResult, out: str) -> dict[str, Any]:
                 "ok": a.ok,
                 "failed_stage": a.verdict.failed_stage,
                 "codes": a.verdict.codes,
+                "source": a.source,
+                "edits": list(a.edits),
                 "cached": a.response.cached,
                 "latency_s": round(a.response.latency_s, 4),
                 "judge_s": round(a.judge_s, 4),

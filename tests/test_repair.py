@@ -79,3 +79,21 @@ def test_the_cli_writes_the_repaired_plan(
     report = json.loads(capsys.readouterr().out)
     assert code == 1 and report["outcome"] == "no repair within budget"
     assert main(["repair", str(plan), "--budget", "-1"]) == 2
+
+
+def test_the_repair_strategy_repairs_before_re_prompting() -> None:
+    from test_pipeline import Script
+
+    script = Script(stuck(), template("bus"))
+    result = p2c.Pipeline(script, strategy={"type": "repair", "then": "resample"}).run("bus")
+    assert result.ok and len(script.requests) == 1  # repaired: no second request
+    first, repaired = result.attempts
+    assert first.source == "llm" and not first.ok
+    assert repaired.source == "repair" and repaired.ok and len(repaired.edits) == 2
+    assert result.final == repaired and result.requests == 1
+    assert list(result.to_pandas()["source"]) == ["llm", "repair"]
+    unrepairable = Script(broken_format(), template("bus"))
+    fallback = p2c.Pipeline(unrepairable, strategy="repair").run("bus")
+    assert fallback.ok and len(unrepairable.requests) == 2  # no plan to repair: resample
+    assert [a.source for a in fallback.attempts] == ["llm", "llm"]
+    assert p2c.to_config(p2c.strategies.build("repair")) == {"type": "repair.v1"}

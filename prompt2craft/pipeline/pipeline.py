@@ -372,6 +372,12 @@ class Pipeline:
                     on_attempt(attempt)
                 if verdict.ok:
                     return attempt
+                repaired = await self._repair(attempt, judge, seed)
+                if repaired is not None:
+                    attempts.append(repaired)
+                    if on_attempt is not None:
+                        on_attempt(repaired)
+                    return repaired
                 history.append(Turn(current, response.text, verdict))
                 following = self.strategy.next_prompt(history)
                 if following is None:
@@ -399,6 +405,26 @@ class Pipeline:
             seed=seed,
             config=self._config_or_empty(),
             wall_s=time.perf_counter() - start,
+        )
+
+    async def _repair(self, attempt: Attempt, judge: Judge, seed: int) -> Attempt | None:
+        """The repaired attempt, when the strategy repairs first and a repair is found."""
+        options = getattr(self.strategy, "repair_options", None)
+        if not callable(options) or attempt.verdict.plan is None:
+            return None
+        from prompt2craft.pipeline.repair import repair
+
+        start = time.perf_counter()
+        found = await asyncio.to_thread(repair, attempt.answer, judge=judge, seed=seed, **options())
+        if not found.ok or found.plan is None:
+            return None
+        return attempt.model_copy(
+            update={
+                "source": "repair",
+                "edits": found.edits,
+                "verdict": found.verdict,
+                "judge_s": time.perf_counter() - start,
+            }
         )
 
     async def _complete(self, request: LLMRequest) -> LLMResponse:

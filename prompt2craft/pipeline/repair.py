@@ -94,6 +94,7 @@ def repair(
     budget_s: float = 2.0,
     max_edits: int = 2,
     seed: int = 0,
+    judge: Judge | None = None,
 ) -> RepairResult:
     """Search the neighbourhood of a failed plan for a few edits that make it pass.
 
@@ -103,6 +104,7 @@ def repair(
         budget_s: Wall-time budget of the search (s); the result says when it ran out.
         max_edits: The most edits combined in one candidate.
         seed: The physics tests' seed.
+        judge: An already built ``Judge`` (a pipeline's) instead of the arguments above.
 
     Edits (each guided by a failure, never blind enumeration): a Surface connection's
     ``to_face`` or one ``align_*`` token; a cuboid's orientation permuted or a cylinder's axis
@@ -118,7 +120,7 @@ def repair(
     if isinstance(max_edits, bool) or not isinstance(max_edits, int) or max_edits < 1:
         raise ConfigurationError(f"repair max_edits must be a whole number >= 1, got {max_edits!r}")
     start = time.perf_counter()
-    judge = Judge.create(
+    judge = judge or Judge.create(
         category=category,
         function=function,
         function_test=function_test,

@@ -8,7 +8,7 @@ import html
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -43,6 +43,9 @@ class Attempt(BaseModel):
             ``latency_s`` (0 when cached), ``cost_usd``, ``cached``, ``retries``.
         judge_s: Wall time of the stages (s).
         verdict: What the stages decided.
+        source: ``"llm"`` for the model's answer, ``"repair"`` for a plan ``repair`` made from
+            the attempt before it (same prompt and response, no new request).
+        edits: The repair's edits, in words (empty for the model's own answers).
     """
 
     model_config = ConfigDict(frozen=True)
@@ -54,6 +57,8 @@ class Attempt(BaseModel):
     response: LLMResponse
     judge_s: float = 0.0
     verdict: Verdict
+    source: Literal["llm", "repair"] = "llm"
+    edits: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -68,6 +73,12 @@ class Attempt(BaseModel):
     def line(self) -> str:
         """One line for a log: sample, attempt, verdict, timings."""
         cached = ", cached" if self.response.cached else ""
+        if self.source == "repair":
+            return (
+                f"sample {self.sample} attempt {self.index + 1} repaired with "
+                f"{len(self.edits)} edit(s): {self.verdict.summary()} "
+                f"[search {self.judge_s:.2f} s]"
+            )
         return (
             f"sample {self.sample} attempt {self.index + 1}"
             f"{' (feedback)' if self.feedback_given else ''}: {self.verdict.summary()} "
@@ -112,7 +123,9 @@ class CraftResult(BaseModel):
         """The chosen attempt (see ``chosen``)."""
         if self.chosen is None:
             return None
-        return next(a for a in self.attempts if (a.sample, a.index) == tuple(self.chosen))
+        # a repaired attempt shares its index with the answer it repaired, and passes
+        matches = [a for a in self.attempts if (a.sample, a.index) == tuple(self.chosen)]
+        return max(matches, key=lambda a: a.verdict.ok) if matches else None
 
     @property
     def verdict(self) -> Verdict | None:
@@ -134,8 +147,8 @@ class CraftResult(BaseModel):
 
     @property
     def requests(self) -> int:
-        """LLM requests made (cached answers included)."""
-        return len(self.attempts)
+        """LLM requests made (cached answers included; repairs are not requests)."""
+        return sum(attempt.source == "llm" for attempt in self.attempts)
 
     @property
     def cost_usd(self) -> float | None:
@@ -197,6 +210,8 @@ class CraftResult(BaseModel):
                     "codes": ", ".join(verdict.codes),
                     "parts": len(verdict.plan) if verdict.plan is not None else None,
                     "feedback_given": attempt.feedback_given,
+                    "source": attempt.source,
+                    "edits": "; ".join(attempt.edits),
                     "cached": response.cached,
                     "finish_reason": response.finish_reason,
                     "latency_s": response.latency_s,

@@ -12,6 +12,8 @@ registered name           paper (Table I)       after a failed attempt
                                                 a failure before physics (llm, format, position)
 ``feedback.v1``           + Collision           as ``feedback_presim``, plus once more for a
                           + Simulation          failure in physics; never more than 2 re-prompts
+``repair.v1``             (beyond the paper)    repair the failed plan locally first; else as
+                                                its ``then`` strategy (default ``resample``)
 ========================  ====================  ===============================================
 
 A strategy sees the chain's history (every prompt sent, the answer and its verdict) and returns
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.registry import Component, strategies
@@ -145,6 +147,42 @@ def _kind(verdict: Verdict) -> str:
     return "physics" if verdict.failed_stage == "physics" else "presim"
 
 
+class RepairFirst(Strategy):
+    """Repair a failed answer locally before re-prompting (beyond the paper).
+
+    After each failed attempt the pipeline runs ``repair`` on it (a search over small edits
+    guided by the failures, with the stages as the judge); a repaired craft is recorded as an
+    attempt of its own (``source == "repair"``, with its ``edits``) and ends the chain. When no
+    repair is found within ``budget_s``, the ``then`` strategy decides the next prompt, so
+    ``repair`` composes with every other strategy (``then="resample"``, ``"feedback"``, …).
+
+    Args:
+        then: The strategy used when repair finds nothing (name, spec or object).
+        budget_s: Time budget of each repair search (s).
+        max_edits: The most edits combined in one repair.
+    """
+
+    def __init__(
+        self, *, then: Any = "resample", budget_s: float = 2.0, max_edits: int = 2
+    ) -> None:
+        self.then = strategies.build(then)
+        self.budget_s = budget_s
+        self.max_edits = _count(max_edits, "max_edits")
+        self.max_reprompts = getattr(self.then, "max_reprompts", 0)
+
+    def repair_options(self) -> dict[str, Any]:
+        """The options of each repair search."""
+        return {"budget_s": self.budget_s, "max_edits": self.max_edits}
+
+    def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
+        """As ``then`` says (repair has been tried on ``history[-1]`` already)."""
+        return self.then.next_prompt(history)
+
+    def max_attempts(self) -> int:
+        """The most attempts of one chain: the ``then`` strategy's, each possibly repaired."""
+        return 2 * int(self.then.max_attempts())
+
+
 def feedback_presim(*, presim_reprompts: int = 1, max_reprompts: int = 1) -> Feedback:
     """Feedback once for a failure before physics, none for physics (the paper's "+Collision")."""
     return Feedback(
@@ -156,3 +194,4 @@ strategies.register("none.v1", NoReprompt)
 strategies.register("resample.v1", Resample)
 strategies.register("feedback_presim.v1", feedback_presim)
 strategies.register("feedback.v1", Feedback)
+strategies.register("repair.v1", RepairFirst)
