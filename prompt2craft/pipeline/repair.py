@@ -204,6 +204,7 @@ def _edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
             yield from _free_wheels(exec_parts, by_name)
         for name in sorted(named):
             yield from _move(by_name[name])
+            yield from _move_holes(by_name[name])
             yield from _swap(by_name[name], judge)
             yield from _reorient(by_name[name])
         for name in sorted(named):
@@ -270,7 +271,7 @@ def _face(name: str, index: int, face: str) -> Callable[[Parts], None]:
 
 
 def _swap(part: dict[str, Any], judge: Judge) -> Iterator[Edit]:
-    """The two nearest objects of the same shape (log-ratio of sorted dimensions)."""
+    """The four nearest objects of the same shape (log-ratio of sorted dimensions)."""
     import math
 
     scene = judge.scene
@@ -284,7 +285,7 @@ def _swap(part: dict[str, Any], judge: Judge) -> Iterator[Edit]:
         other = sorted(obj.dimensions, reverse=True)
         return sum(abs(math.log(a / b)) for a, b in zip(dims, other, strict=True))
 
-    for obj in sorted(same, key=lambda o: (distance(o), o.name))[:2]:
+    for obj in sorted(same, key=lambda o: (distance(o), o.name))[:4]:
         yield Edit(
             f"{part['Name']}: object {current.name} -> {obj.name}",
             _object(part["Name"], obj, current.shape),
@@ -338,6 +339,28 @@ def _turn_cylinder(part: dict[str, Any], hole_axis: Any) -> Iterator[Edit]:
         )
 
 
+HOLE_TOKENS = {
+    "Align_x": ("FRONT", "CENTER", "BACK"),
+    "Align_y": ("LEFT", "CENTER", "RIGHT"),
+    "Align_z": ("HIGH", "CENTER", "LOW"),
+}
+
+
+def _move_holes(part: dict[str, Any]) -> Iterator[Edit]:
+    """Each other position token of each of the part's holes (a hole in the wrong place)."""
+    for index, modification in enumerate(part.get("Modifications", [])):
+        for key, tokens in HOLE_TOKENS.items():
+            value = modification.get(key, "")
+            if "_" in value:  # the direction token: the hole's axis
+                continue
+            for token in tokens:
+                if token != value:
+                    yield Edit(
+                        f"{part['Name']}: {key} of {modification.get('Name')} {value} -> {token}",
+                        _hole(part["Name"], index, key, token),
+                    )
+
+
 def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[Edit]:
     if host is None:
         return
@@ -349,13 +372,13 @@ def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[Edit]:
             if "_" not in value and value != "CENTER":
                 yield Edit(
                     f"{host['Name']}: {key} of {hole} {value} -> CENTER",
-                    _hole(host["Name"], index, key),
+                    _hole(host["Name"], index, key, "CENTER"),
                 )
 
 
-def _hole(name: str, index: int, key: str) -> Callable[[Parts], None]:
+def _hole(name: str, index: int, key: str, token: str) -> Callable[[Parts], None]:
     def change(parts: Parts) -> None:
-        next(p for p in parts if p["Name"] == name)["Modifications"][index][key] = "CENTER"
+        next(p for p in parts if p["Name"] == name)["Modifications"][index][key] = token
 
     return change
 
