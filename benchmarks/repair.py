@@ -98,6 +98,7 @@ def main() -> None:
     cases = corpus(args.seeds)
     times, edits, repaired = [], [], 0
     per_kind: dict[str, list[int]] = {kind: [0, 0] for kind in KINDS}
+    failed: list[str] = []
     for category, kind, text in cases:
         start = time.perf_counter()
         result = p2c.repair(text, category=category, budget_s=args.budget)
@@ -108,11 +109,19 @@ def main() -> None:
             repaired += 1
             per_kind[kind][0] += 1
             edits.append(len(result.edits))
+        else:
+            failed.append(
+                f"  {category:<10} {kind:<13} {','.join(result.verdict.codes)}: "
+                f"{result.candidates} candidate(s) judged in {times[-1]:.2f} s"
+            )
     times.sort()
     p95 = times[min(len(times) - 1, round(0.95 * (len(times) - 1)))] if times else 0.0
     print(f"corpus: {len(cases)} broken plans ({args.seeds} seeds x {len(KINDS)} kinds x 8)")
     for kind, (ok, total) in per_kind.items():
         print(f"  {kind:<13} {ok:>3}/{total:<3} repaired")
+    if failed:
+        print("not repaired (original failure codes, candidates judged before giving up):")
+        print("\n".join(failed))
     share = repaired / len(cases) if cases else 0.0
     print(
         f"repaired {repaired}/{len(cases)} = {share:.0%} (target >= 70 %); time median "

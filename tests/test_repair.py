@@ -97,3 +97,26 @@ def test_the_repair_strategy_repairs_before_re_prompting() -> None:
     assert fallback.ok and len(unrepairable.requests) == 2  # no plan to repair: resample
     assert [a.source for a in fallback.attempts] == ["llm", "llm"]
     assert p2c.to_config(p2c.strategies.build("repair")) == {"type": "repair.v1"}
+
+
+def test_an_odd_part_out_is_made_like_its_siblings_first() -> None:
+    parts = json.loads(template("bus"))
+    wheel = next(p for p in parts if p["Name"] == "Wheel_1")
+    wheel["Available_obj"] = "disc_d120_l20"  # one wheel swapped for a larger disc
+    answer = json.dumps(parts)
+    assert not p2c.judge(answer, category="bus").ok
+    result = p2c.repair(answer, category="bus")
+    assert result.ok and result.edits == (
+        "Wheel_1: object disc_d120_l20 -> disc_d50_l20 (as its siblings)",
+    )
+    assert p2c.judge(result.plan.to_json(), category="bus").ok  # type: ignore[union-attr]
+
+
+def test_the_wheel_that_did_not_turn_is_edited() -> None:
+    parts = json.loads(template("skateboard"))
+    wheel = next(p for p in parts if p["Name"] == "Wheel_3")
+    wheel["Orientation"] = "FRONT_BACK"  # turned across its axle: it cannot roll
+    answer = json.dumps(parts)
+    assert p2c.judge(answer, category="skateboard").failed_stage == "physics"
+    result = p2c.repair(answer, category="skateboard")
+    assert result.ok and len(result.edits) == 1 and result.edits[0].startswith("Wheel_3: ")

@@ -3,14 +3,18 @@
 The stages are the oracle (format, position, then physics for candidates that get that far). The
 failures point at what to edit: the colliding pair, the part of an inconsistent cycle, the hole
 that breaks out, the part that touched the ground, the joint that separated, the wheels that did
-not turn. Candidates are judged breadth-first by number of edits (fewest first), in the order the
-edits are generated (failure by failure as reported, then part name, then field), so the result
-is deterministic.
+not turn. Before those, a part that differs from all its siblings (same name stem) is made like
+them (the same kinds of edit: an object swap, a reorientation, a contact or hole token).
+Candidates are judged breadth-first by number of edits (fewest first), in the order the edits are
+generated (odd parts out, then failure by failure as reported, then part name, then field), the
+cheap stages for all candidates of a node before physics on those that pass position, so the
+result is deterministic.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Iterator
@@ -108,7 +112,8 @@ def repair(
 
     Edits (each guided by a failure, never blind enumeration): a Surface connection's
     ``to_face`` or one ``align_*`` token; a cuboid's orientation permuted or a cylinder's axis
-    turned; an object swapped for the nearest one of the same shape in the scene; a hole moved
+    turned; an object swapped for the nearest one of the same shape in the scene (or for the one
+    all the part's siblings use); a hole moved
     to the CENTER of its face; a joint toggled between FIXED and NON_FIXED where the failure
     points at it; a part dropped that is not an ``exec_function`` part and whose removal keeps
     the plan connected.
@@ -139,13 +144,17 @@ def repair(
             elapsed_s=time.perf_counter() - start,
         )  # fmt: skip
     parts: Parts = json.loads(original.plan.to_json())
+    cheap = dataclasses.replace(judge, function_test=None)  # format and position only
     seen = {_key(parts)}
     frontier: list[tuple[Parts, tuple[str, ...], Verdict]] = [(parts, (), original)]
     judged = 0
     for _depth in range(max_edits):
         following: list[tuple[Parts, tuple[str, ...], Verdict]] = []
         for current, done, verdict in frontier:
-            for edit in _edits(current, verdict, judge):
+            # Cheap stages first for every candidate of this node, physics only on the ones that
+            # pass position, in generation order (the most likely edits first).
+            physics: list[tuple[Parts, tuple[str, ...]]] = []
+            for edit in _ordered_edits(current, verdict, judge):
                 if time.perf_counter() - start > budget_s:
                     return _give_up(original, judged, start)
                 candidate = edit.applied(current)
@@ -154,18 +163,33 @@ def repair(
                     continue
                 seen.add(key)
                 judged += 1
-                result = judge(candidate, seed=seed)
+                result = cheap(candidate, seed=seed)
                 edits = (*done, edit.description)
+                if result.ok and judge.function_test is not None:
+                    physics.append((candidate, edits))
+                    continue
                 if result.ok:
-                    return RepairResult(
-                        ok=True, outcome="repaired", plan=result.plan, edits=edits,
-                        candidates=judged, elapsed_s=time.perf_counter() - start, verdict=result,
-                    )  # fmt: skip
+                    return _found(judge(candidate, seed=seed), edits, judged, start)
+                if result.plan is not None and _score(result) >= _score(verdict):
+                    following.append((candidate, edits, result))
+            for candidate, edits in physics:
+                if time.perf_counter() - start > budget_s:
+                    return _give_up(original, judged, start)
+                result = judge(candidate, seed=seed)
+                if result.ok:
+                    return _found(result, edits, judged, start)
                 if result.plan is not None and _score(result) >= _score(verdict):
                     following.append((candidate, edits, result))
         following.sort(key=lambda item: _score(item[2]), reverse=True)  # stable on ties
         frontier = following[:8]
     return _give_up(original, judged, start)
+
+
+def _found(result: Verdict, edits: tuple[str, ...], judged: int, start: float) -> RepairResult:
+    return RepairResult(
+        ok=True, outcome="repaired", plan=result.plan, edits=edits,
+        candidates=judged, elapsed_s=time.perf_counter() - start, verdict=result,
+    )  # fmt: skip
 
 
 def _give_up(original: Verdict, judged: int, start: float) -> RepairResult:
@@ -184,6 +208,104 @@ def _score(verdict: Verdict) -> tuple[int, int]:
 
 
 # ----------------------------------------------------------------------------------------- edits
+
+
+def _ordered_edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
+    """The edits that make a part like all its siblings first, then the failure-guided ones."""
+    yield from _conform(parts, judge)
+    yield from _edits(parts, verdict, judge)
+
+
+def _stem(name: str) -> str:
+    head, _, tail = name.rpartition("_")
+    return head if head and tail.isdigit() else name
+
+
+def _conform(parts: Parts, judge: Judge) -> Iterator[Edit]:
+    """A part that differs from all its siblings (same name stem, at least two others, all of
+    them agreeing) in its object, orientation, a Surface contact's ``to_face``/``align_*`` token
+    or a hole's position token is made like them: the symmetric plans of the templates (wheels,
+    legs, shelves) are broken by one odd part far more often than by a whole group."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for part in parts:
+        groups.setdefault(_stem(part["Name"]), []).append(part)
+    for _stem_name, group in sorted(groups.items()):
+        if len(group) < 3:
+            continue
+        for part in sorted(group, key=lambda p: p["Name"]):
+            others = [p for p in group if p is not part]
+            name = part["Name"]
+            value = _agreed([p.get("Available_obj") for p in others])
+            obj = judge.scene.get(value) if isinstance(value, str) else None
+            current = judge.scene.get(part.get("Available_obj", ""))
+            if (
+                obj is not None
+                and current is not None
+                and obj.shape == current.shape
+                and value != part["Available_obj"]
+            ):
+                yield Edit(
+                    f"{name}: object {part['Available_obj']} -> {value} (as its siblings)",
+                    _object(name, obj, current.shape),
+                )
+            value = _agreed([p.get("Orientation") for p in others])
+            if _permutation(part["Orientation"], value):
+                yield Edit(
+                    f"{name}: orientation {part['Orientation']} -> {value} (as its siblings)",
+                    _orient(name, copy.deepcopy(value)),
+                )
+            for index, connection in enumerate(part.get("Connections", [])):
+                if connection.get("contact_type") != "Surface":
+                    continue
+                mates = [_nth(p.get("Connections", []), index) for p in others]
+                if any(m is None or m.get("contact_type") != "Surface" for m in mates):
+                    continue
+                target = connection.get("to_part")
+                face = _agreed([m.get("to_face") for m in mates if m is not None])
+                if face in FACE_AXIS and face != connection.get("to_face"):
+                    yield Edit(
+                        f"{name}: to_face of its contact with {target} "
+                        f"{connection.get('to_face')} -> {face} (as its siblings)",
+                        _face(name, index, face),
+                    )
+                for field, tokens in ALIGN.items():
+                    token = _agreed([m.get(field) for m in mates if m is not None])
+                    if field in connection and token in tokens and token != connection[field]:
+                        yield Edit(
+                            f"{name}: {field} of its contact with {target} "
+                            f"{connection[field]} -> {token} (as its siblings)",
+                            _set(name, index, field, token),
+                        )
+            for index, modification in enumerate(part.get("Modifications", [])):
+                mods = [_nth(p.get("Modifications", []), index) for p in others]
+                if any(m is None for m in mods):
+                    continue
+                for key, tokens in HOLE_TOKENS.items():
+                    token = _agreed([m.get(key) for m in mods if m is not None])
+                    if token in tokens and token != modification.get(key):
+                        yield Edit(
+                            f"{name}: {key} of {modification.get('Name')} "
+                            f"{modification.get(key)} -> {token} (as its siblings)",
+                            _hole(name, index, key, token),
+                        )
+
+
+def _permutation(old: Any, new: Any) -> bool:
+    """``new`` is another axis of a cylinder or another permutation of a cuboid's dimensions."""
+    if new is None or new == old or isinstance(new, str) != isinstance(old, str):
+        return False
+    return isinstance(new, str) or (isinstance(new, list) and sorted(new) == sorted(old))
+
+
+def _nth(items: list[Any], index: int) -> Any:
+    return items[index] if index < len(items) and isinstance(items[index], dict) else None
+
+
+def _agreed(values: list[Any]) -> Any:
+    """The value all of ``values`` share (None when they differ or there are none)."""
+    if not values or any(v != values[0] for v in values[1:]):
+        return None
+    return values[0]
 
 
 def _edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
@@ -217,6 +339,12 @@ def _names(details: dict[str, Any]) -> list[str]:
     for key in ("part", "to_part", "host"):
         if isinstance(details.get(key), str):
             names.append(details[key])
+    turns = details.get("turns")
+    if isinstance(turns, dict) and turns:  # the wheels that hardly turned
+        most = max((abs(t) for t in turns.values() if isinstance(t, int | float)), default=0.0)
+        names += sorted(
+            w for w, t in turns.items() if isinstance(t, int | float) and abs(t) < 0.5 * most
+        )
     return [n for n in names if isinstance(n, str)]
 
 
