@@ -90,7 +90,20 @@ def main() -> None:
         )
         from prompt2craft.evaluation.runlog import read_records
 
-        judged = [r["judge_s"] for r in read_records(work / "run") if r["type"] == "attempt"]
+        records = read_records(work / "run")
+        judged = [r["judge_s"] for r in records if r["type"] == "attempt"]
+        waits = sorted(
+            r["response"]["latency_s"]
+            for r in records
+            if r["type"] == "attempt" and r.get("response")
+        )
+        if waits:
+            # a request ~1 s over LATENCY is a TCP SYN retransmit: the loopback server's listen
+            # backlog (socketserver's default, 5) overflows when 16 connections open at once
+            print(
+                f"request latency: median {waits[len(waits) // 2]:.2f} s, max {waits[-1]:.2f} s, "
+                f"{sum(w > args.latency + 0.8 for w in waits)} over {args.latency + 0.8:.1f} s"
+            )
         if judged:
             mean = sum(judged) / len(judged)
             print(

@@ -20,6 +20,13 @@ from typing import Any
 import pytest
 
 
+class _Server(ThreadingHTTPServer):
+    """A threaded HTTP server with a listen backlog for many concurrent clients (the default of
+    5 makes a burst of 16 connections wait ~1 s for a TCP retry: not the client's fault)."""
+
+    request_queue_size = 128
+
+
 @dataclass
 class Reply:
     """One scripted answer of the server.
@@ -85,7 +92,7 @@ class LoopbackLLM:
         self._script: deque[Reply] = deque()
         self._lock = threading.Lock()
         self._stopping = threading.Event()
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), _make_handler(self))
+        self._server = _Server(("127.0.0.1", 0), _make_handler(self))
         self._server.daemon_threads = True
         self.port = self._server.server_address[1]
         self.url = f"http://127.0.0.1:{self.port}/v1"

@@ -280,3 +280,56 @@ def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
     assert len(done) == len(set(done))  # no completed attempt was requested twice
     trials = [r["key"] for r in records if r["type"] == "trial"]
     assert len(trials) == len(set(trials)) == 24 * 4
+
+
+def test_prompts_are_built_once_per_image_and_off_the_event_loop(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import threading
+
+    import prompt2craft.prompt
+
+    original = prompt2craft.prompt.build_prompt
+    threads: list[str] = []
+
+    def recording(*args: object, **kwargs: object) -> object:
+        threads.append(threading.current_thread().name)
+        return original(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(prompt2craft.prompt, "build_prompt", recording)
+    manifest = make_manifest(tmp_path)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        result = sweep(pipelines(), manifest, out=tmp_path / "run", executor=pool)
+    assert result.trials == len(CATEGORIES) * 4
+    assert len(threads) == len(CATEGORIES)  # one prompt per image, shared by the pipelines
+    assert threads[0] == "MainThread"  # the first on the loop: Pillow's lazy imports
+    assert "MainThread" not in threads[1:]
+
+
+def test_thread_executors_import_the_engines_on_the_loop_before_the_first_judging(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib
+    import threading
+
+    sweep_module = importlib.import_module("prompt2craft.evaluation.sweep")  # not the function
+    events: list[tuple[str, str]] = []
+    warm, judge_job = sweep_module.warm_up, sweep_module._judge_job
+
+    def recording_warm_up() -> None:
+        events.append(("warm_up", threading.current_thread().name))
+        warm()
+
+    def recording_judge_job(*args: object) -> tuple[str, float]:
+        events.append(("judge", threading.current_thread().name))
+        return judge_job(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(sweep_module, "warm_up", recording_warm_up)
+    monkeypatch.setattr(sweep_module, "_judge_job", recording_judge_job)
+    result = sweep(
+        pipelines()[:2], make_manifest(tmp_path), out=tmp_path / "run", executor="thread"
+    )
+    assert result.trials == len(CATEGORIES) * 2
+    assert events[0] == ("warm_up", "MainThread")
+    assert [kind for kind, _ in events].count("warm_up") == 1
+    assert all(thread != "MainThread" for kind, thread in events[1:] if kind == "judge")

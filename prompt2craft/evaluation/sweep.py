@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import functools
 import hashlib
 import json
 import os
@@ -307,7 +308,7 @@ class _Driver:
             shared = {k: v for k, v in config.items() if k not in _CHAIN_SETTINGS}
             self.groups[name] = _digest(shared)
         self.judges: dict[tuple[str, str, str | None], Judge] = {}
-        self.prompts: dict[tuple[str, str], Prompt] = {}
+        self.prompts: dict[tuple[str, str], asyncio.Future[Prompt]] = {}
         self.inflight: dict[str, asyncio.Task[dict[str, Any]]] = {}
         self.verdicts: dict[str, Any] = {}
         self.result = SweepResult(out=out, names=list(named))
@@ -436,24 +437,44 @@ class _Driver:
 
     async def _prompt(self, name: str, sample: Sample, judge: Judge) -> Prompt:
         key = (self.groups[name], sample.id)
-        prompt = self.prompts.get(key)
-        if prompt is None:  # on the loop's thread: lazy imports (Pillow) are not thread-safe
-            from prompt2craft.category import get_category
-            from prompt2craft.prompt import build_prompt
+        pending = self.prompts.get(key)
+        if pending is None:
+            pending = self._build(name, sample, judge)
+            self.prompts[key] = pending
+        return await asyncio.shield(pending)
 
-            pipe = self.named[name]
-            category = get_category(sample.category)
-            prompt = build_prompt(
-                category,
-                sample.image,
-                scene=pipe.scene,
-                function=sample.function or category.function,
-                templates=pipe.prompts,
-                max_side_px=pipe.max_image_side_px,
-                function_description=judge.describe_function(),
-            )
-            self.prompts[key] = prompt
-        return prompt
+    def _build(self, name: str, sample: Sample, judge: Judge) -> asyncio.Future[Prompt]:
+        """Build a sample's prompt (image decoding and encoding) on a thread, off the loop.
+
+        The first one is built on the loop's thread, after importing Pillow and every image
+        plugin there: lazy imports in threads are not safe, and it fills the prompt caches.
+        """
+        from prompt2craft.category import get_category
+        from prompt2craft.prompt import build_prompt
+
+        pipe = self.named[name]
+        category = get_category(sample.category)
+        build = functools.partial(
+            build_prompt,
+            category,
+            sample.image,
+            scene=pipe.scene,
+            function=sample.function or category.function,
+            templates=pipe.prompts,
+            max_side_px=pipe.max_image_side_px,
+            function_description=judge.describe_function(),  # on the loop: may build a test
+        )
+        if self.prompts:
+            return asyncio.ensure_future(asyncio.to_thread(build))
+        from PIL import Image, ImageOps  # noqa: F401
+
+        Image.init()
+        future: asyncio.Future[Prompt] = asyncio.get_running_loop().create_future()
+        try:
+            future.set_result(build())
+        except Exception as error:  # raised to the trial that awaits it
+            future.set_exception(error)
+        return future
 
     async def _trial(self, name: str, sample: Sample, draw: int) -> dict[str, Any]:
         from prompt2craft.pipeline.strategies import Turn
