@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -114,26 +114,27 @@ def _write_output(text: str, path: str | None) -> None:
     print(f"wrote {path}", file=sys.stderr)
 
 
-def _seed(value: str) -> int:
-    """``--seed``: a whole number >= 0."""
-    try:
-        seed = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {value!r}") from None
-    if seed < 0:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {value}")
-    return seed
+def _whole(minimum: int) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``minimum``."""
+
+    def parse(value: str) -> int:
+        try:
+            number = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number >= {minimum}, got {value!r}"
+            ) from None
+        if number < minimum:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {value}")
+        return number
+
+    return parse
 
 
-def _positive(value: str) -> int:
-    """A whole number >= 1 (``--samples``)."""
-    try:
-        number = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value!r}") from None
-    if number < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
-    return number
+_seed = _whole(0)
+"""``--seed``: a whole number >= 0."""
+_positive = _whole(1)
+"""A whole number >= 1 (``--samples``, ``--points``, …)."""
 
 
 def _pixels(value: str) -> int:
