@@ -682,7 +682,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     generate.add_argument("--temperature", type=float, help="sampling temperature of the backend")
     generate.add_argument(
-        "--strategy", help="none, resample (default), feedback-presim, feedback or registered"
+        "--strategy",
+        help="none, resample (default), feedback-presim, feedback, repair+resample, "
+        "repair+feedback or registered",
     )
     generate.add_argument(
         "--samples", type=_positive, help="independent chains, best of N (default 1)"
@@ -851,7 +853,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--api-base", metavar="URL", help="OpenAI-compatible server URL")
     evaluate.add_argument("--temperature", type=float, help="sampling temperature")
     evaluate.add_argument(
-        "--strategy", action="append", help="a strategy (repeat; default: the paper's four)"
+        "--strategy",
+        action="append",
+        help="a strategy, e.g. resample or repair+resample (repeat; default: the paper's four)",
     )
     evaluate.add_argument("--samples", type=_positive, default=1, help="draws per image")
     evaluate.add_argument("--seed", type=_seed, default=0, help="sweep seed (default 0)")

@@ -309,6 +309,29 @@ class Prompt:
             feedback_given=True,
         )
 
+    def with_note(self, text: str) -> Prompt:
+        """The same prompt with ``text`` added to its last user message (e.g. a repair hint).
+
+        Raises:
+            ConfigurationError: the prompt has no user message, or ``text`` is empty.
+        """
+        if not text.strip():
+            raise ConfigurationError("with_note needs a text, got an empty one")
+        last = max(
+            (i for i, message in enumerate(self.messages) if message["role"] == "user"),
+            default=None,
+        )
+        if last is None:
+            raise ConfigurationError("with_note needs a prompt with a user message")
+        message = copy.deepcopy(self.messages[last])
+        content = message["content"]
+        if isinstance(content, str):
+            message["content"] = f"{content}\n\n{text}"
+        else:
+            content.append({"type": "text", "text": text})
+        messages = (*self.messages[:last], message, *self.messages[last + 1 :])
+        return dataclasses.replace(self, messages=messages)
+
 
 def describe_function(function: str, function_test: Any = None) -> str:
     """What the physics test of ``function`` checks, as the prompt says it.

@@ -112,13 +112,19 @@ def test_sweep_shares_the_first_attempt_logs_everything_and_resumes(tmp_path: Pa
     with concurrent.futures.ThreadPoolExecutor(4) as pool:
         result = sweep(pipelines(), manifest, out=run, executor=pool, samples=2)
     assert result.trials == 8 * 2 * 4
-    assert result.shared == 8 * 2 * 3  # the first attempt once per (image, draw)
     records = read_records(run)
+    trials = [r for r in records if r["type"] == "trial"]
+    # every request once: the first attempt per (image, draw), the feedback re-prompts that
+    # feedback_presim and feedback both send after a failure before physics, ...
+    assert sum(len(t["attempts"]) for t in trials) == result.requested + result.shared
+    assert result.shared >= 8 * 2 * 3
     assert records[0]["type"] == "sweep" and records[1]["type"] == "session"
     assert records[1]["packages"]["prompt2craft"]
     attempts = [r for r in records if r["type"] == "attempt"]
     assert len(attempts) == result.requested
     assert len({r["key"] for r in attempts}) == len(attempts)
+    sent = {json.dumps([r["sample"], r["draw"], r["index"], r["messages"]]) for r in attempts}
+    assert len(sent) == len(attempts)  # no request made twice
     firsts = [r for r in attempts if r["index"] == 0]
     assert len(firsts) == 16
     for record in attempts:
@@ -126,7 +132,6 @@ def test_sweep_shares_the_first_attempt_logs_everything_and_resumes(tmp_path: Pa
         text = json.dumps(record["messages"])
         assert "base64 chars sha256:" in text and "iVBOR" not in text  # images redacted
     # Pipelines' own runs make the same requests: the strategy objects drive the chains
-    trials = [r for r in records if r["type"] == "trial"]
     assert {r["status"] for r in trials} <= {"ok", "failed"}
     first = tables(run)
     again = sweep(pipelines(), manifest, out=run, executor="thread", samples=2)
@@ -239,12 +244,85 @@ def test_cli_evaluate_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[s
     manifest = make_manifest(tmp_path)
     run = tmp_path / "run"
     args = ["evaluate", str(manifest), "--out", str(run), "--executor", "thread", "--quiet"]
-    assert main([*args, "--strategy", "none", "--strategy", "resample"]) == 0
+    strategies = ["--strategy", "none", "--strategy", "resample", "--strategy", "repair+resample"]
+    assert main([*args, *strategies]) == 0
     assert main(["report", str(run), "--out", str(tmp_path / "rep")]) == 0
     out = capsys.readouterr().out
     assert "Table I" in out
-    assert (tmp_path / "rep" / "table1.csv").read_text().startswith("category,none,resample")
+    header = (tmp_path / "rep" / "table1.csv").read_text().splitlines()[0]
+    assert header.startswith("category,none,resample,resample +,repair+resample,")
+    assert "repair+resample repaired" in header
     assert main(["report", str(tmp_path / "nothing")]) == 2
+
+
+# A repair search that does not depend on the machine's speed: bounded by candidates
+REPAIR_THEN_RESAMPLE = {
+    "type": "repair",
+    "then": "resample",
+    "budget_s": 60.0,
+    "max_candidates": 300,
+}
+
+
+def test_a_sweep_compares_resample_with_repair_then_resample_in_one_table(tmp_path: Path) -> None:
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    base = p2c.Pipeline(OFFLINE)
+    pipes = [base.replace(strategy="resample"), base.replace(strategy=REPAIR_THEN_RESAMPLE)]
+    result = sweep(pipes, manifest, out=run, executor="thread", samples=2)
+    frames = report(run)
+    assert frames.names == ["resample", "repair+resample"]
+    overall = frames.table1.set_index("category").loc["overall"]
+    assert result.repaired > 0
+    assert overall["repair+resample repaired"] == 100.0 * result.repaired / 16
+    assert "resample repaired" not in frames.table1.columns
+    # Paired: after a failed repair, repair+resample sends what resample sends (one request)
+    trials = frames.trials.set_index(["sample", "draw", "name"])["ok"]
+    for sample, draw in {(s, d) for s, d, _ in trials.index}:
+        assert trials[(sample, draw, "repair+resample")] >= trials[(sample, draw, "resample")]
+    records = read_records(run)
+    repairs = {r["key"]: r for r in records if r["type"] == "repair"}
+    attempts = {r["key"]: r for r in records if r["type"] == "attempt"}
+    for trial in (r for r in records if r["type"] == "trial" and r["name"] == "repair+resample"):
+        assert set(trial["repairs"]) <= set(repairs)
+        first = attempts[trial["attempts"][0]]["verdict"]
+        assert trial["repairs"] or first["ok"] or first["plan"] is None  # nothing to repair
+        if trial["source"] == "repair":
+            found = repairs[trial["attempts"][-1]]
+            assert found["repair"]["ok"] and found["repair"]["edits"]
+            assert not attempts[found["attempt"]]["verdict"]["ok"]
+            plan = p2c.CraftPlan.model_validate(found["verdict"]["plan"])
+            assert p2c.judge(plan.to_json(), category=trial["category"]).ok  # from scratch
+    assert (
+        "repair+resample" in (write_report(run, tmp_path / "rep").markdown())
+        and "repaired" in (tmp_path / "rep" / "table1.csv").read_text().splitlines()[0]
+    )
+
+
+def test_a_repairing_sweep_cut_off_at_any_record_resumes_to_the_same_tables(
+    tmp_path: Path,
+) -> None:
+    manifest = make_manifest(tmp_path)
+    base = p2c.Pipeline(OFFLINE)
+    pipes = [
+        base.replace(strategy="resample"),
+        base.replace(strategy=REPAIR_THEN_RESAMPLE),
+        base.replace(strategy={**REPAIR_THEN_RESAMPLE, "then": "feedback"}),
+    ]
+    reference = tmp_path / "reference"
+    sweep(pipes, manifest, out=reference, executor="thread")
+    expected = tables(reference)
+    lines = (reference / "run.jsonl").read_bytes().splitlines(keepends=True)
+    rng = random.Random(11)
+    for cut in sorted(rng.sample(range(2, len(lines) - 1), 4)):  # as kill -9 after a record
+        run = tmp_path / f"cut-{cut}"
+        run.mkdir()
+        (run / "run.jsonl").write_bytes(b"".join(lines[:cut]))
+        resumed = sweep(pipes, manifest, out=run, executor="thread")
+        assert resumed.reused > 0 or cut < 4
+        assert tables(run) == expected
+        keys = [r["key"] for r in read_records(run) if r["type"] in ("attempt", "repair")]
+        assert len(keys) == len(set(keys))  # nothing searched or requested twice
 
 
 # ------------------------------------------------------------------------- kill -9 and resume

@@ -219,6 +219,21 @@ def test_with_feedback_keeps_the_history_and_sends_the_failure(prompt: Prompt) -
     assert json.loads(json.dumps(re_prompt.messages)) == list(re_prompt.messages)
 
 
+def test_with_note_adds_to_the_last_user_message_only(prompt: Prompt) -> None:
+    re_prompt = prompt.with_feedback("answer", StageReport(stage="position", failures=(COLLISION,)))
+    noted = re_prompt.with_note("Hint: move Leg_2")
+    assert noted.messages[:3] == re_prompt.messages[:3]
+    assert user_text(noted.messages[3]).endswith("Hint: move Leg_2")
+    assert user_text(re_prompt.messages[3]).count("Hint") == 0  # the original is unchanged
+    assert (noted.attempt, noted.feedback_given) == (1, True)
+    plain = dataclasses.replace(prompt, messages=({"role": "user", "content": "text"},))
+    assert plain.with_note("more").messages[0]["content"] == "text\n\nmore"
+    with pytest.raises(ConfigurationError, match="empty"):
+        prompt.with_note("  ")
+    with pytest.raises(ConfigurationError, match="user message"):
+        dataclasses.replace(prompt, messages=()).with_note("x")
+
+
 def test_a_chain_of_feedback_re_prompts_keeps_the_full_history(prompt: Prompt) -> None:
     first = prompt.with_feedback("answer one", StageReport(stage="format", failures=(COLLISION,)))
     physics = Failure(code="physics.rolling.not_enough_rotation", message="Wheel_1 turned 0.3")

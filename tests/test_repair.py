@@ -96,7 +96,78 @@ def test_the_repair_strategy_repairs_before_re_prompting() -> None:
     fallback = p2c.Pipeline(unrepairable, strategy="repair").run("bus")
     assert fallback.ok and len(unrepairable.requests) == 2  # no plan to repair: resample
     assert [a.source for a in fallback.attempts] == ["llm", "llm"]
-    assert p2c.to_config(p2c.strategies.build("repair")) == {"type": "repair.v1"}
+    spec = p2c.to_config(p2c.strategies.build("repair"))
+    assert spec == {
+        "type": "repair.v1",
+        "then": {"type": "resample.v1"},
+        "budget_s": 2.0,
+        "max_edits": 2,
+        "hints": True,
+    }
+    assert p2c.to_config(p2c.strategies.build(spec)) == spec
+
+
+def test_composed_strategy_names_and_their_errors() -> None:
+    pipe = p2c.Pipeline(strategy="repair+feedback")
+    assert pipe.to_config()["strategy"]["then"] == {"type": "feedback.v1"}
+    assert p2c.Pipeline.from_config(pipe.to_config()).to_config() == pipe.to_config()
+    with pytest.raises(ConfigurationError, match="FIRST\\+THEN"):
+        p2c.Pipeline(strategy="repair+")
+    with pytest.raises(ConfigurationError, match="no option 'then'"):
+        p2c.Pipeline(strategy="resample+feedback")  # resample composes with nothing
+    with pytest.raises(ConfigurationError, match="max_candidates"):
+        p2c.Pipeline(strategy={"type": "repair", "max_candidates": 0})
+    with pytest.raises(ConfigurationError, match="budget_s"):
+        p2c.Pipeline(strategy={"type": "repair", "budget_s": float("nan")})
+
+
+def wheel_on_wheel_and_glued_axles() -> str:
+    """A bus whose axles are FIXED and whose Wheel_2 sits where Wheel_1 is: one edit gets it
+    past the collision, then it cannot roll (two more edits would be needed)."""
+    parts = json.loads(stuck())
+    wheels = [part for part in parts if part["Name"].startswith("Wheel")]
+    wheels[1]["Connections"] = wheels[0]["Connections"]
+    return json.dumps(parts)
+
+
+def test_a_failed_search_reports_its_closest_miss() -> None:
+    result = p2c.repair(wheel_on_wheel_and_glued_axles(), category="bus", max_edits=1)
+    assert not result.ok and result.verdict.failed_stage == "position"
+    assert result.partial and result.partial_failed_stage == "physics"
+    assert "closest: past the position stage" in str(result)
+    plan = json.loads(wheel_on_wheel_and_glued_axles())
+    nothing = p2c.repair(json.dumps(plan), category="bus", max_edits=1, max_candidates=1)
+    assert nothing.candidates == 1 and nothing.partial == ()  # the first edit did not help
+
+
+def test_max_candidates_bounds_the_search_independently_of_time() -> None:
+    runs = [p2c.repair(stuck(), category="bus", max_candidates=4, budget_s=60) for _ in range(2)]
+    assert [r.candidates for r in runs] == [4, 4]
+    assert runs[0].outcome == runs[1].outcome and runs[0].edits == runs[1].edits
+    with pytest.raises(ConfigurationError, match="max_candidates"):
+        p2c.repair(stuck(), category="bus", max_candidates=True)
+
+
+def test_a_feedback_re_prompt_carries_the_closest_repair_as_a_hint() -> None:
+    from test_pipeline import Script
+
+    def last_user_text(request: p2c.LLMRequest) -> str:
+        content = request.messages[-1]["content"]
+        return " ".join(part["text"] for part in content if part["type"] == "text")
+
+    answer = wheel_on_wheel_and_glued_axles()
+    strategy = {"type": "repair", "then": "feedback", "max_edits": 1}
+    script = Script(answer, template("bus"))
+    result = p2c.Pipeline(script, strategy=strategy).run("bus")
+    assert result.ok and len(script.requests) == 2
+    hint = last_user_text(script.requests[1])
+    assert "Your previous plan failed in the collision and position validation step" in hint
+    assert "Hint: a search of small edits" in hint and "Wheel_1: to_face" in hint
+    assert "then failed in the physics simulation step" in hint
+    for quiet in ({**strategy, "hints": False}, {**strategy, "then": "resample"}):
+        script = Script(answer, template("bus"))
+        p2c.Pipeline(script, strategy=quiet).run("bus")
+        assert "Hint:" not in json.dumps(script.requests[1].messages)
 
 
 def test_an_odd_part_out_is_made_like_its_siblings_first() -> None:

@@ -38,7 +38,9 @@ class Report:
     Attributes:
         trials: One row per trial (pipeline, sample, draw): ok, status, attempts, failed stages.
         table1: Success rate (%) per category and pipeline, an ``overall`` row, and the
-            increment over ``none`` in percentage points (``<name> +``), as in the paper.
+            increment over ``none`` in percentage points (``<name> +``), as in the paper; for
+            a pipeline that repairs first, the share of trials whose craft came from a repair
+            (``<name> repaired``).
         table3: Failures per stage of the first attempt (shared by every pipeline) and of the
             last attempt of each re-prompting pipeline's failed trials.
         table2: Mean Chamfer, Hausdorff and F-score@0.1 per category of the successful crafts
@@ -79,7 +81,9 @@ class Report:
             "",
             "## Table I: success per class (%)",
             "",
-            "Increments (`+`) are percentage points over `none` (the paper's parentheses).",
+            "Increments (`+`) are percentage points over `none` (the paper's parentheses); "
+            "`<pipeline> repaired`: the trials (%) whose passing craft came from a repair "
+            "search rather than directly from the LLM.",
             "",
             _markdown_table(self.table1),
             "",
@@ -137,7 +141,7 @@ def report(
         raise RunLogError(f"{run}: the log does not start with a sweep record")
     header = records[0]
     names = _ordered(header["names"])
-    attempts = latest(records, "attempt")
+    attempts = {**latest(records, "attempt"), **latest(records, "repair")}
     trials = latest(records, "trial")
     rows = []
     for trial in trials.values():
@@ -152,6 +156,8 @@ def report(
                 "draw": trial["draw"],
                 "ok": bool(trial["ok"]),
                 "status": trial["status"],
+                "source": trial.get("source", "llm") if trial["ok"] else "",
+                "repairs": len(trial.get("repairs", ())),
                 "attempts": len(keys),
                 "first_key": keys[0] if keys else "",
                 "last_key": keys[-1] if keys else "",
@@ -166,6 +172,8 @@ def report(
         "draw",
         "ok",
         "status",
+        "source",
+        "repairs",
         "attempts",
         "first_key",
         "last_key",
@@ -197,7 +205,7 @@ def report(
     )
     return Report(
         trials=frame.drop(columns=["first_key", "last_key"]),
-        table1=_table1(frame, names),
+        table1=_table1(frame, names, _repairing(trials.values())),
         table3=_table3(frame, names),
         table2=table2,
         names=names,
@@ -231,7 +239,12 @@ def _failed_stage(attempt: dict[str, Any] | None) -> str:
     return "" if verdict.get("ok") else str(verdict.get("failed_stage") or "")
 
 
-def _table1(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
+def _repairing(trials: Any) -> set[str]:
+    """The pipelines whose strategy repairs first (their trials list repair searches)."""
+    return {trial["name"] for trial in trials if "repairs" in trial}
+
+
+def _table1(frame: pandas.DataFrame, names: list[str], repairing: set[str]) -> pandas.DataFrame:
     import pandas
 
     categories = sorted(frame["category"].unique())
@@ -243,6 +256,9 @@ def _table1(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
             trials = part[part["name"] == name]
             row[f"{name} n"] = len(trials)
             row[name] = 100.0 * trials["ok"].mean() if len(trials) else float("nan")
+            if name in repairing:
+                by_repair = trials["source"] == "repair"
+                row[f"{name} repaired"] = 100.0 * by_repair.mean() if len(trials) else float("nan")
         if "none" in names:
             for name in names:
                 if name != "none":
@@ -251,6 +267,7 @@ def _table1(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
     columns = ["category"]
     for name in names:
         columns += [name] + ([f"{name} +"] if "none" in names and name != "none" else [])
+        columns += [f"{name} repaired"] if name in repairing else []
     columns += [f"{name} n" for name in names]
     return pandas.DataFrame(rows, columns=columns)
 

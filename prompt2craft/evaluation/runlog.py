@@ -6,10 +6,17 @@
   key: ``Pipeline.to_config()`` holds none), the dataset's samples, draws per image and the seed.
   A resumed sweep must match it exactly.
 - ``session``: one per start (first run and every resume): time, pid, package versions.
-- ``attempt``: one per LLM request: its key, sample id, draw, strategy chain, attempt index,
-  seed, the messages (images redacted), the raw response (text, usage, cost, latency), the
-  verdict (every stage report), judge time; or ``error`` (an ``LLMError`` after retries).
-- ``trial``: one per finished (sample, draw, strategy) chain: ok, status, attempt keys.
+- ``attempt``: one per LLM request: its key (pipeline settings other than the strategy,
+  sample, draw, attempt index, a digest of the messages), sample id, draw, the pipeline that
+  asked first (``chain``), attempt index, seed, the messages (images redacted), the raw
+  response (text, usage, cost, latency), the verdict (every stage report), judge time; or
+  ``error`` (an ``LLMError`` after retries).
+- ``repair``: one per repair search (strategies that repair first): its key (the attempt's
+  and a digest of the search options), the attempt's key, the options, the result (outcome,
+  edits, candidates judged, time, the closest miss) and, when repaired, the repaired verdict.
+- ``trial``: one per finished (sample, draw, strategy) chain: ok, status, ``source`` (``llm``
+  or ``repair``: where the passing craft came from), the keys of its attempts (a successful
+  repair's key last) and, for repairing strategies, of its repair searches.
 
 Records are written by one writer (the sweep's driver); each is one ``os.write`` of a whole
 line followed by ``os.fsync``, so a crash (``kill -9``, power loss) loses at most the record
@@ -31,7 +38,7 @@ from prompt2craft.errors import ConfigurationError
 LOG_FILE = "run.jsonl"
 """The run log's file name inside a run folder."""
 
-FORMAT = "prompt2craft.runlog/1"
+FORMAT = "prompt2craft.runlog/2"
 """The run log's format version (the ``sweep`` record's ``format``)."""
 
 PACKAGES = (

@@ -9,8 +9,13 @@ the loop so that
   optional ``rate_limit`` per second);
 - the stages run on an executor: local processes by default, threads, any
   ``concurrent.futures.Executor`` or Dask's distributed client (``executor="dask[:ADDRESS]"``);
-- the first attempt, the same request for every strategy, is requested and judged once per
-  (image, draw) and shared by every pipeline whose other settings are equal;
+- an attempt is keyed by what was sent (pipeline settings other than the strategy, image,
+  draw, attempt index and a digest of the messages), so a request that several pipelines
+  make is requested and judged once: the first attempt of every strategy, the re-prompts that
+  ``resample`` and ``repair+resample`` send after a failed repair, the feedback that
+  ``feedback_presim`` and ``feedback`` send after a failure before physics;
+- strategies that repair first (``repair+resample``, …) run the repair search on the executor
+  too, once per failed attempt and set of repair options, logged like the attempts;
 - every attempt and every finished trial is appended to the run log (``runlog.py``), and a
   sweep started again with the same arguments reuses them: no completed attempt is requested
   again.
@@ -38,6 +43,8 @@ if TYPE_CHECKING:
     from prompt2craft.llm.base import LLMRequest, LLMResponse
     from prompt2craft.pipeline.judge import Judge
     from prompt2craft.pipeline.pipeline import Pipeline
+    from prompt2craft.pipeline.repair import RepairResult
+    from prompt2craft.pipeline.verdict import Verdict
     from prompt2craft.prompt import Prompt
 
 PAPER_STRATEGIES = ("none", "resample", "feedback_presim", "feedback")
@@ -62,7 +69,8 @@ class SweepResult:
         errors: Trials that ended with an ``LLMError``.
         requested: LLM requests made by this call.
         reused: Attempts taken from the run log (an earlier, interrupted call).
-        shared: Attempts shared between pipelines (the common first attempt).
+        shared: Attempts shared between pipelines (the same request).
+        repaired: Trials that ended with a craft from a repair search.
         wall_s: Wall time of this call (s).
     """
 
@@ -73,24 +81,37 @@ class SweepResult:
     requested: int = 0
     reused: int = 0
     shared: int = 0
+    repaired: int = 0
     wall_s: float = 0.0
     names: list[str] = field(default_factory=list)
 
     def __str__(self) -> str:
+        repaired = f", {self.repaired} by repair" if self.repaired else ""
         return (
-            f"{self.ok}/{self.trials} trials ok ({self.errors} LLM errors) over "
+            f"{self.ok}/{self.trials} trials ok{repaired} ({self.errors} LLM errors) over "
             f"{', '.join(self.names)}; {self.requested} requests, {self.reused} reused from the "
             f"log, {self.shared} shared; {self.wall_s:.1f} s -> {self.out}"
         )
 
 
 def strategy_name(pipe: Pipeline) -> str:
-    """A pipeline's short name in tables: its strategy's type without the version."""
+    """A pipeline's short name in tables: its strategy's type without the version, and a
+    composed strategy's ``then`` after a ``+`` (``repair+resample``)."""
     from prompt2craft.registry import to_config
 
-    kind = str(to_config(pipe.strategy).get("type", "strategy"))
+    return _spec_name(to_config(pipe.strategy))
+
+
+def _spec_name(spec: Mapping[str, Any]) -> str:
+    kind = str(spec.get("type", "strategy"))
     base, _, version = kind.rpartition(".")
-    return base if base and version.startswith("v") else kind
+    name = base if base and version.startswith("v") else kind
+    then = spec.get("then")
+    if isinstance(then, Mapping):
+        name += "+" + _spec_name(then)
+    elif isinstance(then, str):
+        name += "+" + _spec_name({"type": then})
+    return name
 
 
 def trial_seed(seed: int, sample: Sample) -> int:
@@ -270,6 +291,13 @@ def _judge_job(judge: Judge, answer: str, seed: int) -> tuple[str, float]:
     return verdict.model_dump_json(), time.perf_counter() - start
 
 
+def _repair_job(judge: Judge, answer: str, seed: int, options: dict[str, Any]) -> str:
+    """Run on the executor: the repair search of one failed answer, as JSON."""
+    from prompt2craft.pipeline.repair import repair
+
+    return repair(answer, judge=judge, seed=seed, **options).model_dump_json()
+
+
 def _digest(value: Any) -> str:
     text = json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
@@ -310,6 +338,7 @@ class _Driver:
         self.judges: dict[tuple[str, str, str | None], Judge] = {}
         self.prompts: dict[tuple[str, str], asyncio.Future[Prompt]] = {}
         self.inflight: dict[str, asyncio.Task[dict[str, Any]]] = {}
+        self.repairs: dict[str, dict[str, Any]] = {}
         self.verdicts: dict[str, Any] = {}
         self.result = SweepResult(out=out, names=list(named))
         self._next_start = 0.0
@@ -354,6 +383,7 @@ class _Driver:
         else:
             log.write(header)
         self.attempts = {k: r for k, r in latest(records, "attempt").items() if "error" not in r}
+        self.repairs = latest(records, "repair")
         self.trials = latest(records, "trial")
         log.session()
         return log
@@ -410,6 +440,7 @@ class _Driver:
     def _count(self, record: dict[str, Any]) -> None:
         self.finished += 1
         self.result.ok += bool(record["ok"])
+        self.result.repaired += record.get("source") == "repair"
         if record["status"] == "llm_error":
             self.result.errors += 1
             self.failed_llm += 1
@@ -485,17 +516,22 @@ class _Driver:
         if done is not None:
             return done
         pipe = self.named[name]
-        group = self.groups[name]
+        repair_options = getattr(pipe.strategy, "repair_options", None)
         seed = trial_seed(self.seed, sample)
         judge = self._judge(name, sample)
         current = await self._prompt(name, sample, judge)
         history: list[Turn] = []
         keys: list[str] = []
-        status, error = "failed", None
+        repairs: list[str] = []
+        status, error, source = "failed", None, "llm"
         while True:
-            chain = "first" if current.attempt == 0 else name
-            akey = f"{group}:{sample.id}:{draw}:{chain}:{current.attempt}"
-            record = await self._attempt(akey, name, sample, draw, seed, current, judge)
+            digest = _digest([current.messages, current.template])
+            akey = f"{self.groups[name]}:{sample.id}:{draw}:{current.attempt}:{digest}"
+            record = await self._once(
+                akey,
+                self.attempts,
+                functools.partial(self._request, akey, name, sample, draw, seed, current, judge),
+            )
             keys.append(akey)
             if "error" in record:
                 status, error = "llm_error", record["error"]
@@ -507,7 +543,23 @@ class _Driver:
             if verdict.ok:
                 status = "ok"
                 break
-            history.append(Turn(current, record["response"]["text"], verdict))
+            answer = record["response"]["text"]
+            searched = None
+            if callable(repair_options) and verdict.plan is not None:
+                options = repair_options()
+                rkey = f"{akey}:repair:{_digest(options)}"
+                repaired = await self._once(
+                    rkey,
+                    self.repairs,
+                    functools.partial(self._repair, rkey, record, answer, seed, judge, options),
+                )
+                repairs.append(rkey)
+                searched = _searched(repaired, verdict)
+                if searched.ok:
+                    keys.append(rkey)
+                    status, source = "ok", "repair"
+                    break
+            history.append(Turn(current, answer, verdict, searched))
             following = pipe.strategy.next_prompt(history)
             if following is None:
                 break
@@ -522,8 +574,11 @@ class _Driver:
             "seed": seed,
             "ok": status == "ok",
             "status": status,
+            "source": source,
             "attempts": keys,
         }
+        if callable(repair_options):
+            trial["repairs"] = repairs
         if error is not None:
             trial["error"] = error
         self.log.write(trial)
@@ -532,31 +587,28 @@ class _Driver:
             self.on_trial(trial)
         return trial
 
-    async def _attempt(
+    async def _once(
         self,
-        akey: str,
-        name: str,
-        sample: Sample,
-        draw: int,
-        seed: int,
-        prompt: Prompt,
-        judge: Judge,
+        key: str,
+        done: dict[str, dict[str, Any]],
+        make: Callable[[], Any],
     ) -> dict[str, Any]:
-        done = self.attempts.get(akey)
-        if done is not None:
+        """The record of ``key``: from the log, from the task already making it, or made now."""
+        record = done.get(key)
+        if record is not None:
             self.result.reused += 1
-            return done
-        task = self.inflight.get(akey)
+            return record
+        task = self.inflight.get(key)
         if task is not None:
             self.result.shared += 1
             return await asyncio.shield(task)
-        task = asyncio.create_task(self._request(akey, name, sample, draw, seed, prompt, judge))
-        self.inflight[akey] = task
+        task = asyncio.create_task(make())
+        self.inflight[key] = task
         try:
             return await asyncio.shield(task)
         finally:
             if task.done():
-                self.inflight.pop(akey, None)
+                self.inflight.pop(key, None)
 
     async def _request(
         self,
@@ -615,6 +667,37 @@ class _Driver:
         self.attempts[akey] = record
         return record
 
+    async def _repair(
+        self,
+        rkey: str,
+        attempt: dict[str, Any],
+        answer: str,
+        seed: int,
+        judge: Judge,
+        options: dict[str, Any],
+    ) -> dict[str, Any]:
+        loop = asyncio.get_running_loop()
+        text = await loop.run_in_executor(self.executor, _repair_job, judge, answer, seed, options)
+        found = json.loads(text)
+        verdict = found.pop("verdict")
+        found.pop("plan", None)
+        record: dict[str, Any] = {
+            "type": "repair",
+            "key": rkey,
+            "attempt": attempt["key"],
+            "sample": attempt["sample"],
+            "category": attempt["category"],
+            "draw": attempt["draw"],
+            "seed": seed,
+            "options": options,
+            "repair": found,
+        }
+        if found["ok"]:
+            record["verdict"] = verdict  # the repaired craft's (the plan is in it)
+        self.log.write(record)
+        self.repairs[rkey] = record
+        return record
+
     async def _pace(self) -> None:
         if not self.rate_limit:
             return
@@ -639,6 +722,18 @@ class _Driver:
         if not response.cached and not response.latency_s:
             response = response.model_copy(update={"latency_s": time.perf_counter() - start})
         return response
+
+
+def _searched(record: dict[str, Any], original: Verdict) -> RepairResult:
+    """A logged repair search as a ``RepairResult`` (a failed one keeps the original verdict)."""
+    from prompt2craft.pipeline.repair import RepairResult
+    from prompt2craft.pipeline.verdict import Verdict
+
+    found = dict(record["repair"])
+    verdict = Verdict.model_validate(record["verdict"]) if found["ok"] else original
+    return RepairResult.model_validate(
+        {**found, "verdict": verdict, "plan": verdict.plan if found["ok"] else None}
+    )
 
 
 def evaluate(

@@ -14,12 +14,13 @@ from typing import TYPE_CHECKING, Any, Literal
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.pipeline.judge import Judge, resolve_function_test, resolve_scene, settings_of
 from prompt2craft.pipeline.result import Attempt, CraftResult, redact_messages
-from prompt2craft.pipeline.strategies import Turn
+from prompt2craft.pipeline.strategies import Turn, parse_strategy
 from prompt2craft.pipeline.verdict import Verdict
 
 if TYPE_CHECKING:
     from prompt2craft.category import Category
     from prompt2craft.llm.base import LLMRequest, LLMResponse
+    from prompt2craft.pipeline.repair import RepairResult
     from prompt2craft.prompt import Prompt, PromptTemplates
     from prompt2craft.scene import Scene
 
@@ -161,7 +162,7 @@ class Pipeline:
         self.physics = settings_of(PhysicsSettings, physics, "physics")
         self.limits = settings_of(FailureLimits, limits, "limits")
         self.placement = settings_of(PlacementSettings, placement, "placement")
-        self.strategy = strategies.build(strategy)
+        self.strategy = strategies.build(parse_strategy(strategy))
         if not callable(getattr(self.strategy, "next_prompt", None)):
             raise ConfigurationError(
                 f"strategy {self.strategy!r} has no next_prompt(history) method; subclass "
@@ -372,13 +373,14 @@ class Pipeline:
                     on_attempt(attempt)
                 if verdict.ok:
                     return attempt
-                repaired = await self._repair(attempt, judge, seed)
-                if repaired is not None:
+                searched = await self._repair(attempt, judge, seed)
+                if searched is not None and searched.ok:
+                    repaired = _repaired(attempt, searched)
                     attempts.append(repaired)
                     if on_attempt is not None:
                         on_attempt(repaired)
                     return repaired
-                history.append(Turn(current, response.text, verdict))
+                history.append(Turn(current, response.text, verdict, searched))
                 following = self.strategy.next_prompt(history)
                 if following is None:
                     return attempt
@@ -407,25 +409,14 @@ class Pipeline:
             wall_s=time.perf_counter() - start,
         )
 
-    async def _repair(self, attempt: Attempt, judge: Judge, seed: int) -> Attempt | None:
-        """The repaired attempt, when the strategy repairs first and a repair is found."""
+    async def _repair(self, attempt: Attempt, judge: Judge, seed: int) -> RepairResult | None:
+        """The repair search of a failed attempt, when the strategy repairs first."""
         options = getattr(self.strategy, "repair_options", None)
         if not callable(options) or attempt.verdict.plan is None:
             return None
         from prompt2craft.pipeline.repair import repair
 
-        start = time.perf_counter()
-        found = await asyncio.to_thread(repair, attempt.answer, judge=judge, seed=seed, **options())
-        if not found.ok or found.plan is None:
-            return None
-        return attempt.model_copy(
-            update={
-                "source": "repair",
-                "edits": found.edits,
-                "verdict": found.verdict,
-                "judge_s": time.perf_counter() - start,
-            }
-        )
+        return await asyncio.to_thread(repair, attempt.answer, judge=judge, seed=seed, **options())
 
     async def _complete(self, request: LLMRequest) -> LLMResponse:
         start = time.perf_counter()
@@ -450,6 +441,18 @@ class Pipeline:
             return self.to_config()
         except ConfigurationError:  # a live object without a spec: the result says so
             return {"note": "this pipeline holds components without a spec (live objects)"}
+
+
+def _repaired(attempt: Attempt, searched: RepairResult) -> Attempt:
+    """The attempt of a successful repair: the LLM's attempt with the repaired verdict."""
+    return attempt.model_copy(
+        update={
+            "source": "repair",
+            "edits": searched.edits,
+            "verdict": searched.verdict,
+            "judge_s": searched.elapsed_s,
+        }
+    )
 
 
 def _attempt(

@@ -66,6 +66,10 @@ class RepairResult(BaseModel):
         candidates: Candidate plans judged.
         elapsed_s: Wall time of the search (s).
         verdict: The verdict of ``plan`` (or of the original answer when nothing was found).
+        partial: When nothing was found: the fewest edits of the candidate that got furthest
+            past the original's failed stage (empty when no candidate got further); a feedback
+            re-prompt of the ``repair`` strategy sends them as a hint.
+        partial_failed_stage: The stage where that candidate failed in turn.
     """
 
     model_config = ConfigDict(frozen=True)
@@ -77,6 +81,8 @@ class RepairResult(BaseModel):
     candidates: int = 0
     elapsed_s: float = 0.0
     verdict: Verdict
+    partial: tuple[str, ...] = ()
+    partial_failed_stage: str | None = None
 
     def __str__(self) -> str:
         head = f"{self.outcome}: {len(self.edits)} edit(s), {self.candidates} candidate(s) judged"
@@ -84,6 +90,10 @@ class RepairResult(BaseModel):
         lines += [f"  - {edit}" for edit in self.edits]
         if not self.ok:
             lines.append(f"  {self.verdict.summary()}")
+        if self.partial:
+            lines.append(f"  closest: past the {self.verdict.failed_stage} stage with")
+            lines += [f"  - {edit}" for edit in self.partial]
+            lines.append(f"    then failing in {self.partial_failed_stage}")
         return "\n".join(lines)
 
 
@@ -97,6 +107,7 @@ def repair(
     validators: Any = None,
     budget_s: float = 2.0,
     max_edits: int = 2,
+    max_candidates: int | None = None,
     seed: int = 0,
     judge: Judge | None = None,
 ) -> RepairResult:
@@ -107,6 +118,9 @@ def repair(
         category, function, function_test, scene, validators: As for ``judge``.
         budget_s: Wall-time budget of the search (s); the result says when it ran out.
         max_edits: The most edits combined in one candidate.
+        max_candidates: The most candidates judged (None: no limit). With a budget that is
+            never reached, this makes a search independent of the machine's speed (sweeps
+            that must give the same tables when resumed on another machine).
         seed: The physics tests' seed.
         judge: An already built ``Judge`` (a pipeline's) instead of the arguments above.
 
@@ -124,6 +138,11 @@ def repair(
         )
     if isinstance(max_edits, bool) or not isinstance(max_edits, int) or max_edits < 1:
         raise ConfigurationError(f"repair max_edits must be a whole number >= 1, got {max_edits!r}")
+    whole = isinstance(max_candidates, int) and not isinstance(max_candidates, bool)
+    if max_candidates is not None and (not whole or max_candidates < 1):
+        raise ConfigurationError(
+            f"repair max_candidates must be a whole number >= 1 or None, got {max_candidates!r}"
+        )
     start = time.perf_counter()
     judge = judge or Judge.create(
         category=category,
@@ -147,7 +166,7 @@ def repair(
     cheap = dataclasses.replace(judge, function_test=None)  # format and position only
     seen = {_key(parts)}
     frontier: list[tuple[Parts, tuple[str, ...], Verdict]] = [(parts, (), original)]
-    judged = 0
+    search = _Search(original, start, budget_s, max_candidates)
     for _depth in range(max_edits):
         following: list[tuple[Parts, tuple[str, ...], Verdict]] = []
         for current, done, verdict in frontier:
@@ -155,48 +174,75 @@ def repair(
             # pass position, in generation order (the most likely edits first).
             physics: list[tuple[Parts, tuple[str, ...]]] = []
             for edit in _ordered_edits(current, verdict, judge):
-                if time.perf_counter() - start > budget_s:
-                    return _give_up(original, judged, start)
+                if search.exhausted():
+                    return search.give_up()
                 candidate = edit.applied(current)
                 key = _key(candidate)
                 if key in seen:
                     continue
                 seen.add(key)
-                judged += 1
+                search.judged += 1
                 result = cheap(candidate, seed=seed)
                 edits = (*done, edit.description)
                 if result.ok and judge.function_test is not None:
                     physics.append((candidate, edits))
                     continue
                 if result.ok:
-                    return _found(judge(candidate, seed=seed), edits, judged, start)
+                    return search.found(judge(candidate, seed=seed), edits)
+                search.note(result, edits)
                 if result.plan is not None and _score(result) >= _score(verdict):
                     following.append((candidate, edits, result))
             for candidate, edits in physics:
-                if time.perf_counter() - start > budget_s:
-                    return _give_up(original, judged, start)
+                if search.exhausted():
+                    return search.give_up()
                 result = judge(candidate, seed=seed)
                 if result.ok:
-                    return _found(result, edits, judged, start)
+                    return search.found(result, edits)
+                search.note(result, edits)
                 if result.plan is not None and _score(result) >= _score(verdict):
                     following.append((candidate, edits, result))
         following.sort(key=lambda item: _score(item[2]), reverse=True)  # stable on ties
         frontier = following[:8]
-    return _give_up(original, judged, start)
+    return search.give_up()
 
 
-def _found(result: Verdict, edits: tuple[str, ...], judged: int, start: float) -> RepairResult:
-    return RepairResult(
-        ok=True, outcome="repaired", plan=result.plan, edits=edits,
-        candidates=judged, elapsed_s=time.perf_counter() - start, verdict=result,
-    )  # fmt: skip
+@dataclass
+class _Search:
+    """The bookkeeping of one search: budget, candidates judged, the closest miss."""
 
+    original: Verdict
+    start: float
+    budget_s: float
+    max_candidates: int | None
+    judged: int = 0
+    closest: tuple[tuple[int, int], tuple[str, ...], str | None] | None = None
 
-def _give_up(original: Verdict, judged: int, start: float) -> RepairResult:
-    return RepairResult(
-        ok=False, outcome="no repair within budget", plan=None, candidates=judged,
-        elapsed_s=time.perf_counter() - start, verdict=original,
-    )  # fmt: skip
+    def exhausted(self) -> bool:
+        if self.max_candidates is not None and self.judged >= self.max_candidates:
+            return True
+        return time.perf_counter() - self.start > self.budget_s
+
+    def note(self, result: Verdict, edits: tuple[str, ...]) -> None:
+        """Keep the first candidate (fewest edits) of the best score past the original."""
+        score = _score(result)
+        if result.stage_reached <= self.original.stage_reached:
+            return
+        if self.closest is None or score > self.closest[0]:
+            self.closest = (score, edits, result.failed_stage)
+
+    def found(self, result: Verdict, edits: tuple[str, ...]) -> RepairResult:
+        return RepairResult(
+            ok=True, outcome="repaired", plan=result.plan, edits=edits, candidates=self.judged,
+            elapsed_s=time.perf_counter() - self.start, verdict=result,
+        )  # fmt: skip
+
+    def give_up(self) -> RepairResult:
+        partial, stage = (self.closest[1], self.closest[2]) if self.closest else ((), None)
+        return RepairResult(
+            ok=False, outcome="no repair within budget", plan=None, candidates=self.judged,
+            elapsed_s=time.perf_counter() - self.start, verdict=self.original,
+            partial=partial, partial_failed_stage=stage,
+        )  # fmt: skip
 
 
 def _key(parts: Parts) -> str:

@@ -30,6 +30,7 @@ from prompt2craft.errors import ConfigurationError
 from prompt2craft.registry import Component, strategies
 
 if TYPE_CHECKING:
+    from prompt2craft.pipeline.repair import RepairResult
     from prompt2craft.pipeline.verdict import Verdict
     from prompt2craft.prompt import Prompt
 
@@ -42,11 +43,13 @@ class Turn:
         prompt: The prompt that was sent.
         answer: The raw answer text.
         verdict: What the stages decided about it.
+        repair: The repair search tried on it (strategies that repair first), else None.
     """
 
     prompt: Prompt
     answer: str
     verdict: Verdict
+    repair: RepairResult | None = None
 
 
 class Strategy(Component):
@@ -154,33 +157,107 @@ class RepairFirst(Strategy):
     guided by the failures, with the stages as the judge); a repaired craft is recorded as an
     attempt of its own (``source == "repair"``, with its ``edits``) and ends the chain. When no
     repair is found within ``budget_s``, the ``then`` strategy decides the next prompt, so
-    ``repair`` composes with every other strategy (``then="resample"``, ``"feedback"``, …).
+    ``repair`` composes with every other strategy (``then="resample"``, ``"feedback"``, …;
+    the string ``"repair+feedback"`` names the same). When that prompt carries feedback and
+    the search came closer (edits that got the plan past its failed stage), the edits are
+    added to the feedback as a hint (``hints``).
 
     Args:
         then: The strategy used when repair finds nothing (name, spec or object).
         budget_s: Time budget of each repair search (s).
         max_edits: The most edits combined in one repair.
+        max_candidates: The most candidates one search judges (None: only the budget limits
+            it); set it, with a budget that is never reached, for searches that do not depend
+            on the machine's speed.
+        hints: Add the closest repair's edits to a feedback re-prompt.
     """
 
     def __init__(
-        self, *, then: Any = "resample", budget_s: float = 2.0, max_edits: int = 2
+        self,
+        *,
+        then: Any = "resample",
+        budget_s: float = 2.0,
+        max_edits: int = 2,
+        max_candidates: int | None = None,
+        hints: bool = True,
     ) -> None:
-        self.then = strategies.build(then)
+        self.then = strategies.build(parse_strategy(then))
+        number = isinstance(budget_s, int | float) and not isinstance(budget_s, bool)
+        if not number or not 0 < budget_s < float("inf"):
+            raise ConfigurationError(f"budget_s must be a number of seconds > 0, got {budget_s!r}")
         self.budget_s = budget_s
         self.max_edits = _count(max_edits, "max_edits")
+        if max_candidates is not None and _count(max_candidates, "max_candidates") < 1:
+            raise ConfigurationError(f"max_candidates must be >= 1 or None, got {max_candidates!r}")
+        self.max_candidates = max_candidates
+        if not isinstance(hints, bool):
+            raise ConfigurationError(f"hints must be true or false, got {hints!r}")
+        self.hints = hints
         self.max_reprompts = getattr(self.then, "max_reprompts", 0)
+
+    def to_config(self) -> dict[str, Any]:
+        """The full spec, with ``then`` as its own (versioned) spec."""
+        from prompt2craft.registry import to_config
+
+        spec: dict[str, Any] = {"type": "repair.v1", "then": to_config(self.then)}
+        spec.update(budget_s=self.budget_s, max_edits=self.max_edits, hints=self.hints)
+        if self.max_candidates is not None:
+            spec["max_candidates"] = self.max_candidates
+        return spec
 
     def repair_options(self) -> dict[str, Any]:
         """The options of each repair search."""
-        return {"budget_s": self.budget_s, "max_edits": self.max_edits}
+        return {
+            "budget_s": self.budget_s,
+            "max_edits": self.max_edits,
+            "max_candidates": self.max_candidates,
+        }
 
     def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
-        """As ``then`` says (repair has been tried on ``history[-1]`` already)."""
-        return self.then.next_prompt(history)
+        """As ``then`` says (repair has been tried on ``history[-1]`` already), with the
+        closest repair's edits added to a feedback re-prompt."""
+        following = self.then.next_prompt(history)
+        searched = history[-1].repair if history else None
+        if (
+            following is None
+            or not following.feedback_given
+            or not self.hints
+            or searched is None
+            or not searched.partial
+        ):
+            return following
+        return following.with_note(repair_hint(searched))
 
     def max_attempts(self) -> int:
         """The most attempts of one chain: the ``then`` strategy's, each possibly repaired."""
         return 2 * int(self.then.max_attempts())
+
+
+def repair_hint(searched: RepairResult) -> str:
+    """The feedback hint from a repair search that came closer: its edits, in words."""
+    from prompt2craft.prompt import STAGE_WORDS
+
+    failed = searched.verdict.failed_stage or "format"
+    then = searched.partial_failed_stage
+    after = f" (it then failed in the {STAGE_WORDS.get(then, then)} step)" if then else ""
+    edits = "\n".join(f"- {edit}" for edit in searched.partial)
+    return (
+        f"Hint: a search of small edits to your plan found that these changes get it past the "
+        f"{STAGE_WORDS.get(failed, failed)} step{after}:\n{edits}"
+    )
+
+
+def parse_strategy(value: Any) -> Any:
+    """A strategy's name, spec or object; ``"A+B"`` is ``{"type": "A", "then": "B"}`` (a
+    strategy that composes with another, like ``repair+feedback``)."""
+    if isinstance(value, str) and "+" in value:
+        first, _, rest = value.partition("+")
+        if not first or not rest:
+            raise ConfigurationError(
+                f"bad strategy {value!r}: write FIRST+THEN, e.g. repair+feedback"
+            )
+        return {"type": first, "then": rest}
+    return value
 
 
 def feedback_presim(*, presim_reprompts: int = 1, max_reprompts: int = 1) -> Feedback:
