@@ -1,0 +1,126 @@
+"""Validation throughput of the sweep's executors: crafts judged per second, per worker.
+
+The work is what a sweep sends to its executor: ``_judge_job(judge, answer, seed)`` for each
+answer (the pickled ``Judge`` travels with every task, the verdict comes back as JSON). The
+answers are the offline planner's at temperature 0.8 for the eight categories (seeded, so each
+run judges the same crafts: some pass, some fail in format, position or physics). Baseline,
+measured in the same run: the same jobs called one after another in this process. Every pool is
+started and warmed up (each worker imports the engines and judges one craft) before timing, so
+the figures are steady-state throughput; the start-up is printed apart.
+
+    python benchmarks/throughput.py [--crafts 96] [--workers 2] [--executors serial,process,dask]
+
+Per-worker efficiency = (crafts/s of the executor / workers) / (crafts/s of the baseline):
+1.0 means the executor adds nothing per craft; on a machine with fewer free cores than workers
+it falls accordingly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import multiprocessing
+import os
+import statistics
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import prompt2craft as p2c
+from prompt2craft.evaluation.sweep import _judge_job, warm_up
+from prompt2craft.llm.offline import TemplatePlanner
+
+Job = tuple[Any, str, int]
+
+
+def jobs(count: int) -> list[Job]:
+    """``count`` (judge, answer, seed) triples over the eight categories, seeded."""
+    categories = sorted(p2c.categories.names())
+    pipe = p2c.Pipeline({"type": "offline", "temperature": 0.8})
+    judges = {name: pipe.judge_for(name) for name in categories}
+    planner = TemplatePlanner(temperature=0.8)
+    made = []
+    for index in range(count):
+        category = categories[index % len(categories)]
+        prompt = p2c.build_prompt(category)
+        request = prompt.to_request(seed=index).model_copy(update={"sample": index})
+        made.append((judges[category], planner.complete(request).text, index))
+    return made
+
+
+def run_serial(work: list[Job]) -> float:
+    start = time.perf_counter()
+    for judge, answer, seed in work:
+        _judge_job(judge, answer, seed)
+    return time.perf_counter() - start
+
+
+def run_pool(pool: concurrent.futures.Executor, work: list[Job]) -> float:
+    start = time.perf_counter()
+    futures = [pool.submit(_judge_job, *job) for job in work]
+    for future in futures:
+        future.result()
+    return time.perf_counter() - start
+
+
+@contextmanager
+def process_pool(workers: int) -> Iterator[concurrent.futures.Executor]:
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        yield pool
+
+
+@contextmanager
+def dask_pool(workers: int) -> Iterator[concurrent.futures.Executor]:
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client.get_executor()
+
+
+POOLS: dict[str, Callable[[int], Any]] = {"process": process_pool, "dask": dask_pool}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--crafts", type=int, default=96)
+    parser.add_argument("--workers", type=int, default=min(os.cpu_count() or 1, 8))
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--executors", default="serial,process,dask")
+    args = parser.parse_args()
+    names = [name.strip() for name in args.executors.split(",") if name.strip()]
+    warm_up()
+    work = jobs(args.crafts)
+    passing = sum(judge(answer, seed=seed).ok for judge, answer, seed in work)
+    print(
+        f"{len(work)} crafts ({passing} pass every stage), "
+        f"{args.workers} workers, {os.cpu_count()} CPUs, median of {args.repeat}"
+    )
+    serial = statistics.median(run_serial(work) for _ in range(args.repeat))
+    base_rate = len(work) / serial
+    print(f"serial (baseline): {serial:.2f} s, {base_rate:.1f} crafts/s")
+    for name in names:
+        if name == "serial":
+            continue
+        start = time.perf_counter()
+        with POOLS[name](args.workers) as pool:
+            run_pool(pool, work[: args.workers * 2])  # every worker imports and judges once
+            started = time.perf_counter() - start
+            wall = statistics.median(run_pool(pool, work) for _ in range(args.repeat))
+        rate = len(work) / wall
+        per_worker = rate / args.workers
+        print(
+            f"{name}: start-up {started:.1f} s; {wall:.2f} s, {rate:.1f} crafts/s, "
+            f"{per_worker:.1f} per worker, speed-up {rate / base_rate:.2f}x, "
+            f"per-worker efficiency {per_worker / base_rate:.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
