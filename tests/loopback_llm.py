@@ -12,7 +12,7 @@ import json
 import threading
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
@@ -78,16 +78,20 @@ class LoopbackLLM:
     """A threaded HTTP server on 127.0.0.1 (a free port) answering ``POST .../chat/completions``.
 
     Script answers with ``script(Reply(...), ...)``: each request takes the next scripted reply,
-    then ``default`` once the script is used up. Every request is recorded in ``requests``.
+    then ``responder(received)`` when set, else ``default``, once the script is used up. Every
+    request is recorded in ``requests``.
 
     Attributes:
         url: The base URL to give as ``api_base`` (``http://127.0.0.1:PORT/v1``).
         default: The reply once the script is used up.
+        responder: Answers a request from its content (e.g. a reply that depends only on the
+            messages, the same in every run), or None.
         requests: Every request received, in order of arrival.
     """
 
     def __init__(self) -> None:
         self.default = Reply()
+        self.responder: Callable[[Received], Reply] | None = None
         self.requests: list[Received] = []
         self._script: deque[Reply] = deque()
         self._lock = threading.Lock()
@@ -123,6 +127,7 @@ class LoopbackLLM:
             self._script.clear()
             self.requests.clear()
             self.default = Reply()
+            self.responder = None
 
     @property
     def count(self) -> int:
@@ -132,7 +137,10 @@ class LoopbackLLM:
     def _next(self, received: Received) -> Reply:
         with self._lock:
             self.requests.append(received)
-            return self._script.popleft() if self._script else self.default
+            if self._script:
+                return self._script.popleft()
+            responder = self.responder
+        return responder(received) if responder is not None else self.default
 
     def _wait(self, seconds: float) -> None:
         self._stopping.wait(seconds)

@@ -15,7 +15,13 @@ import time
 from pathlib import Path
 
 import pytest
-from loopback_llm import LoopbackLLM, loopback_llm_fixture, loopback_server_fixture
+from loopback_llm import (
+    LoopbackLLM,
+    Received,
+    Reply,
+    loopback_llm_fixture,
+    loopback_server_fixture,
+)
 
 import prompt2craft as p2c
 from prompt2craft.cli import main
@@ -328,6 +334,24 @@ def test_a_repairing_sweep_cut_off_at_any_record_resumes_to_the_same_tables(
 # ------------------------------------------------------------------------- kill -9 and resume
 
 
+def kill_mid_sweep(command: list[str], run: Path, env: dict[str, str], kills: list[int]) -> None:
+    """Start ``command`` once per entry of ``kills`` and ``kill -9`` it as soon as the run log
+    holds that many attempts (whatever the machine's speed), checking it was still running."""
+    log = run / "run.jsonl"
+    for target in kills:
+        process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while process.poll() is None and time.monotonic() < deadline:
+            if log.exists() and log.read_bytes().count(b'"type":"attempt"') >= target:
+                break
+            time.sleep(0.005)
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait()
+        assert process.returncode == -signal.SIGKILL  # killed mid-sweep, not finished
+    logged = sum(r["type"] == "attempt" for r in read_records(run))
+    assert kills[-1] <= logged
+
+
 def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
     tmp_path: Path,
 ) -> None:
@@ -338,26 +362,79 @@ def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
     env = {**os.environ, "PROMPT2CRAFT_FORBID_NETWORK_LLM": "1"}
     subprocess.run([*command, "--out", str(reference), *options], check=True, env=env)
     expected = tables(reference)
+    total = sum(r["type"] == "attempt" for r in read_records(reference))
     run = tmp_path / "run"
-    rng = random.Random(8)
-    kills = 0
-    for _ in range(6):
-        process = subprocess.Popen(
-            [*command, "--out", str(run), *options], env=env, stdout=subprocess.DEVNULL
-        )
-        time.sleep(rng.uniform(0.5, 4.0))
-        if process.poll() is None:
-            os.kill(process.pid, signal.SIGKILL)
-            kills += 1
-        process.wait()
+    kills = sorted(random.Random(8).sample(range(1, total * 3 // 4), 5))
+    kill_mid_sweep([*command, "--out", str(run), *options], run, env, kills)
     subprocess.run([*command, "--out", str(run), *options], check=True, env=env)
-    assert kills >= 2
+    assert tables(run) == expected
+    records = read_records(run)
+    done = [r["key"] for r in records if r["type"] == "attempt"]
+    assert len(done) == len(set(done)) == total  # no completed attempt was requested twice
+    trials = [r["key"] for r in records if r["type"] == "trial"]
+    assert len(trials) == len(set(trials)) == 24 * 4
+    assert sum(r["type"] == "session" for r in records) == len(kills) + 1
+
+
+def answer_by_content(received: Received) -> Reply:
+    """A pure function of the messages (so a resumed sweep gets the answers of an uninterrupted
+    one): the category's template, a plan with two parts in one place, or no plan, by digest."""
+    import hashlib
+    import re
+
+    messages = json.dumps((received.body or {}).get("messages", []), sort_keys=True)
+    category = re.search(r"Design a craft assembly of an? (\w+)", messages)
+    text = p2c.get_category(category.group(1) if category else "table").template_json()
+    kind = int(hashlib.sha256(messages.encode()).hexdigest()[:8], 16) % 3
+    parts = json.loads(text)
+    if kind == 1 and len(parts) > 2:
+        parts[2]["Connections"] = parts[1]["Connections"]  # the third part where the second is
+        text = json.dumps(parts)
+    elif kind == 2:
+        text = "I cannot draw that."
+    return Reply(text=text, delay_s=0.02)
+
+
+def test_resume_after_kill_9_of_a_sweep_through_the_loopback_server(
+    tmp_path: Path, loopback_llm: LoopbackLLM
+) -> None:
+    loopback_llm.responder = answer_by_content
+    manifest = make_manifest(tmp_path, copies=2)  # 16 images x 4 strategies
+    config = tmp_path / "loopback.toml"
+    backend = {
+        "type": "litellm",
+        "model": "openai/loopback-model",
+        "api_base": loopback_llm.url,
+        "api_key_env": "LOOPBACK_KEY",
+    }
+    p2c.Pipeline(backend).save_config(config)
+    command = [sys.executable, "-m", "prompt2craft", "evaluate", str(manifest)]
+    options = ["--config", str(config), "--executor", "thread", "--quiet", "--concurrency", "8"]
+    env = {
+        **os.environ,
+        "PROMPT2CRAFT_FORBID_NETWORK_LLM": "1",
+        "LOOPBACK_KEY": "sk-canary-KILL-1",
+    }
+    reference = tmp_path / "reference"
+    subprocess.run([*command, "--out", str(reference), *options], check=True, env=env)
+    requests_uninterrupted = loopback_llm.count
+    expected = tables(reference)
+    total = sum(r["type"] == "attempt" for r in read_records(reference))
+    run = tmp_path / "run"
+    kills = sorted(random.Random(9).sample(range(1, total * 3 // 4), 3))
+    kill_mid_sweep([*command, "--out", str(run), *options], run, env, kills)
+    subprocess.run([*command, "--out", str(run), *options], check=True, env=env)
     assert tables(run) == expected
     records = read_records(run)
     done = [r["key"] for r in records if r["type"] == "attempt"]
     assert len(done) == len(set(done))  # no completed attempt was requested twice
-    trials = [r["key"] for r in records if r["type"] == "trial"]
-    assert len(trials) == len(set(trials)) == 24 * 4
+    assert len(done) == total
+    # each attempt was requested once, plus those in flight (at most 8) when a run was killed
+    requested = loopback_llm.count - requests_uninterrupted
+    assert len(done) <= requested <= len(done) + 8 * len(kills)
+    assert "sk-canary" not in (run / "run.jsonl").read_text()
+    statuses = {r["status"] for r in records if r["type"] == "trial"}
+    assert statuses == {"ok", "failed"}
 
 
 def test_prompts_are_built_once_per_image_and_off_the_event_loop(
