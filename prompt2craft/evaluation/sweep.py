@@ -68,8 +68,8 @@ class SweepResult:
         ok: Trials that ended with a craft passing every stage.
         errors: Trials that ended with an ``LLMError``.
         requested: LLM requests made by this call.
-        reused: Attempts taken from the run log (an earlier, interrupted call).
-        shared: Attempts shared between pipelines (the same request).
+        reused: Attempts and repair searches taken from the run log (an earlier call).
+        shared: Attempts and repair searches shared between pipelines (the same request).
         repaired: Trials that ended with a craft from a repair search.
         wall_s: Wall time of this call (s).
     """
@@ -385,6 +385,7 @@ class _Driver:
         self.attempts = {k: r for k, r in latest(records, "attempt").items() if "error" not in r}
         self.repairs = latest(records, "repair")
         self.trials = latest(records, "trial")
+        self.logged = set(self.attempts) | set(self.repairs)  # from earlier calls
         log.session()
         return log
 
@@ -596,7 +597,10 @@ class _Driver:
         """The record of ``key``: from the log, from the task already making it, or made now."""
         record = done.get(key)
         if record is not None:
-            self.result.reused += 1
+            if key in self.logged:
+                self.result.reused += 1
+            else:
+                self.result.shared += 1
             return record
         task = self.inflight.get(key)
         if task is not None:
