@@ -174,7 +174,7 @@ def repair(
             # pass position, in generation order (the most likely edits first).
             physics: list[tuple[Parts, tuple[str, ...]]] = []
             for edit in _ordered_edits(current, verdict, judge):
-                if search.exhausted():
+                if search.exhausted("cheap"):
                     return search.give_up()
                 candidate = edit.applied(current)
                 key = _key(candidate)
@@ -182,7 +182,9 @@ def repair(
                     continue
                 seen.add(key)
                 search.judged += 1
+                began = time.perf_counter()
                 result = cheap(candidate, seed=seed)
+                search.took("cheap", began)
                 edits = (*done, edit.description)
                 if result.ok and judge.function_test is not None:
                     physics.append((candidate, edits))
@@ -193,9 +195,11 @@ def repair(
                 if result.plan is not None and _score(result) >= _score(verdict):
                     following.append((candidate, edits, result))
             for candidate, edits in physics:
-                if search.exhausted():
+                if search.exhausted("physics"):
                     return search.give_up()
+                began = time.perf_counter()
                 result = judge(candidate, seed=seed)
+                search.took("physics", began)
                 if result.ok:
                     return search.found(result, edits)
                 search.note(result, edits)
@@ -216,11 +220,19 @@ class _Search:
     max_candidates: int | None
     judged: int = 0
     closest: tuple[tuple[int, int], tuple[str, ...], str | None] | None = None
+    longest: dict[str, float] = dataclasses.field(default_factory=dict)
 
-    def exhausted(self) -> bool:
-        if self.max_candidates is not None and self.judged >= self.max_candidates:
-            return True
-        return time.perf_counter() - self.start > self.budget_s
+    def exhausted(self, kind: str) -> bool:
+        """True when the next judging of ``kind`` (``cheap`` or ``physics``) would not end
+        within the budget, if it takes as long as the longest so far."""
+        limit = self.max_candidates
+        if kind == "cheap" and limit is not None and self.judged >= limit:
+            return True  # no new candidate; those already judged may still get physics
+        expected = self.longest.get(kind, 0.0)
+        return time.perf_counter() - self.start + expected > self.budget_s
+
+    def took(self, kind: str, began: float) -> None:
+        self.longest[kind] = max(self.longest.get(kind, 0.0), time.perf_counter() - began)
 
     def note(self, result: Verdict, edits: tuple[str, ...]) -> None:
         """Keep the first candidate (fewest edits) of the best score past the original."""
