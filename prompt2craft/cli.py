@@ -874,7 +874,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the paper's tables from a run log",
         description=(
             "Read RUN_DIR/run.jsonl and write table1.csv, table2.csv (with references), "
-            "table3.csv, trials.csv and report.md to --out (default RUN_DIR/report)."
+            "table3.csv, trials.csv, success.png, failures.png and report.md to --out "
+            "(default RUN_DIR/report)."
         ),
     )
     report.add_argument("run", metavar="RUN_DIR", help="run folder of `prompt2craft evaluate`")

@@ -334,9 +334,10 @@ def test_a_repairing_sweep_cut_off_at_any_record_resumes_to_the_same_tables(
 # ------------------------------------------------------------------------- kill -9 and resume
 
 
-def kill_mid_sweep(command: list[str], run: Path, env: dict[str, str], kills: list[int]) -> None:
+def kill_mid_sweep(command: list[str], run: Path, env: dict[str, str], kills: list[int]) -> int:
     """Start ``command`` once per entry of ``kills`` and ``kill -9`` it as soon as the run log
-    holds that many attempts (whatever the machine's speed), checking it was still running."""
+    holds that many attempts (whatever the machine's speed), checking it was still running;
+    return the attempts logged."""
     log = run / "run.jsonl"
     for target in kills:
         process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL)
@@ -350,6 +351,7 @@ def kill_mid_sweep(command: list[str], run: Path, env: dict[str, str], kills: li
         assert process.returncode == -signal.SIGKILL  # killed mid-sweep, not finished
     logged = sum(r["type"] == "attempt" for r in read_records(run))
     assert kills[-1] <= logged
+    return logged
 
 
 def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
@@ -417,21 +419,19 @@ def test_resume_after_kill_9_of_a_sweep_through_the_loopback_server(
     }
     reference = tmp_path / "reference"
     subprocess.run([*command, "--out", str(reference), *options], check=True, env=env)
-    requests_uninterrupted = loopback_llm.count
     expected = tables(reference)
     total = sum(r["type"] == "attempt" for r in read_records(reference))
     run = tmp_path / "run"
     kills = sorted(random.Random(9).sample(range(1, total * 3 // 4), 3))
-    kill_mid_sweep([*command, "--out", str(run), *options], run, env, kills)
+    logged = kill_mid_sweep([*command, "--out", str(run), *options], run, env, kills)
+    before = loopback_llm.count
     subprocess.run([*command, "--out", str(run), *options], check=True, env=env)
+    assert loopback_llm.count - before == total - logged  # the resume asks only what is missing
     assert tables(run) == expected
     records = read_records(run)
     done = [r["key"] for r in records if r["type"] == "attempt"]
     assert len(done) == len(set(done))  # no completed attempt was requested twice
     assert len(done) == total
-    # each attempt was requested once, plus those in flight (at most 8) when a run was killed
-    requested = loopback_llm.count - requests_uninterrupted
-    assert len(done) <= requested <= len(done) + 8 * len(kills)
     assert "sk-canary" not in (run / "run.jsonl").read_text()
     statuses = {r["status"] for r in records if r["type"] == "trial"}
     assert statuses == {"ok", "failed"}

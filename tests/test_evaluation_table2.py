@@ -58,6 +58,7 @@ def test_table2_against_the_templates_own_exteriors_is_near_perfect(tmp_path: Pa
     run = run_sweep(tmp_path, parts=False)
     tables = report(run, similarity_points=POINTS)
     assert tables.table2 is not None
+    assert f"{POINTS} surface samples per mesh" in tables.markdown()  # the count used
     table = tables.table2.set_index("category")
     ok = tables.trials.groupby("category")["ok"].sum()
     assert list(tables.table2.columns) == [

@@ -3,8 +3,9 @@
 
 ``report(RUN_DIR)`` reads ``run.jsonl`` and returns a ``Report`` of pandas DataFrames;
 ``Report.write(DIR)`` writes ``table1.csv``, ``table2.csv`` (only with references),
-``table3.csv``, ``trials.csv`` and ``report.md``. Everything is sorted and floats have a fixed
-format, so writing the report of the same log twice gives byte-identical files.
+``table3.csv``, ``trials.csv``, the plots ``success.png`` and ``failures.png`` and ``report.md``.
+Everything is sorted and floats have a fixed format, so writing the report of the same log twice
+gives byte-identical files.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from prompt2craft.evaluation.sweep import PAPER_STRATEGIES
 
 if TYPE_CHECKING:
     import pandas
+    import PIL.Image
 
 STAGES = ("llm", "format", "position", "physics")
 """The stages a failure is counted under (``llm``: truncated answers and provider errors)."""
@@ -46,7 +48,9 @@ class Report:
         table2: Mean Chamfer, Hausdorff and F-score@0.1 per category of the successful crafts
             of the best pipeline against the dataset's reference meshes; None without
             references.
+        names: The pipelines, in the order of the tables' columns.
         notes: Lines for ``report.md`` (what was skipped and why).
+        similarity_points: Surface samples per mesh used for Table II.
     """
 
     trials: pandas.DataFrame
@@ -55,10 +59,13 @@ class Report:
     table2: pandas.DataFrame | None = None
     names: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    similarity_points: int = SIMILARITY_POINTS
 
     def write(self, out: str | os.PathLike[str]) -> dict[str, Path]:
-        """Write the CSV files and ``report.md`` into ``out`` (created); return the paths."""
-        from prompt2craft.files import write_text_atomic
+        """Write the CSV files, the plots (``success.png``, ``failures.png``) and ``report.md``
+        into ``out`` (created); return the paths."""
+        from prompt2craft.evaluation.plots import png_bytes
+        from prompt2craft.files import write_atomic, write_text_atomic
 
         target = Path(out)
         target.mkdir(parents=True, exist_ok=True)
@@ -69,8 +76,21 @@ class Report:
         for name, frame in sorted(tables.items()):
             text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
             written[f"{name}.csv"] = write_text_atomic(target / f"{name}.csv", text)
+        images = {target / name: png_bytes(image) for name, image in self.plots().items()}
+        write_atomic(images)
+        written.update({path.name: path for path in images})
         written["report.md"] = write_text_atomic(target / "report.md", self.markdown())
         return written
+
+    def plots(self) -> dict[str, PIL.Image.Image]:
+        """The charts of Table I (``success.png``) and Table III (``failures.png``), by file
+        name (Pillow images, shown as they are in a notebook)."""
+        from prompt2craft.evaluation.plots import failures_chart, success_chart
+
+        return {
+            "success.png": success_chart(self.table1, self.names),
+            "failures.png": failures_chart(self.table3, self.names),
+        }
 
     def markdown(self) -> str:
         """The report as Markdown: the tables and notes."""
@@ -87,6 +107,8 @@ class Report:
             "",
             _markdown_table(self.table1),
             "",
+            "![Success per class and strategy](success.png)",
+            "",
             "## Table III: failures per stage",
             "",
             "`first.*`: the first attempt (one per image and draw, shared by every pipeline); "
@@ -95,6 +117,8 @@ class Report:
             "",
             _markdown_table(self.table3),
             "",
+            "![Failures per stage](failures.png)",
+            "",
         ]
         if self.table2 is not None:
             parts += [
@@ -102,7 +126,8 @@ class Report:
                 "",
                 "Successful crafts of the best pipeline against the reference meshes; each mesh "
                 "normalised independently (centred, longest bounding-box side 2); "
-                f"{SIMILARITY_POINTS} surface samples per mesh; F-score at 0.1. `baseline *` "
+                f"{self.similarity_points} surface samples per mesh; F-score at 0.1. "
+                "`baseline *` "
                 "(when the dataset gives part meshes): the mesh-fitting baseline's placed crafts.",
                 "",
                 _markdown_table(self.table2, digits=4),
@@ -199,10 +224,6 @@ def report(
         notes.append("Table II skipped (similarity=False)")
     else:
         notes.append("Table II skipped: the dataset has no reference meshes")
-    notes.append(
-        "plots: not written (this version writes tables only; plot them from table1.csv and "
-        "table3.csv)"
-    )
     return Report(
         trials=frame.drop(columns=["first_key", "last_key"]),
         table1=_table1(frame, names, _repairing(trials.values())),
@@ -210,6 +231,7 @@ def report(
         table2=table2,
         names=names,
         notes=notes,
+        similarity_points=similarity_points,
     )
 
 
