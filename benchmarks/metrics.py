@@ -8,7 +8,9 @@ ours / baseline, and both Chamfer distances (they agree: same samples, exact nei
 Pairs: (a) a table-like box assembly vs a slightly perturbed copy; (b) a long thin box vs a
 sphere. ``--worst-case`` adds (c) a needle inside a ball: one surface deep inside a closed shell
 whose points are all nearly equidistant, the hard case for kd-trees (the baseline takes tens of
-seconds there).
+seconds there, the tuned kd-tree ~4 s). In (b) and (c) ``shape_similarity`` answers the
+needle → ball direction with the oriented-bounds search of ``prompt2craft.evaluation.nearest``
+(chosen by timing samples of both methods; same distances, bit for bit).
 
 Run: python benchmarks/metrics.py [--repeat N] [--points N] [--worst-case]
 """

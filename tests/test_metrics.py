@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import subprocess
@@ -12,9 +13,18 @@ import numpy as np
 import pydantic
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from prompt2craft.errors import ConfigurationError, Prompt2CraftError
-from prompt2craft.evaluation import MeshError, SimilarityResult, load_mesh, shape_similarity
+from prompt2craft.evaluation import (
+    MeshError,
+    SimilarityResult,
+    load_mesh,
+    metrics,
+    nearest,
+    shape_similarity,
+)
+from prompt2craft.evaluation.nearest import Method, nearest_distances
 
 N = 10_000
 """Samples per mesh in most tests (the 100,000 default is checked once)."""
@@ -392,3 +402,147 @@ def test_craft_similarity_samples_the_exterior_union(tmp_path: Path) -> None:
     kernel = p2c.get_kernel("manifold")
     concatenated = trimesh.util.concatenate([kernel.part_mesh(part) for part in assembly])
     assert concatenated.area > kernel.exterior_mesh(assembly).area  # touching faces included
+
+
+# -- exact nearest neighbours ------------------------------------------------------------------
+#
+# Every method of nearest_distances must return exactly (bit for bit) what a plain
+# cKDTree(reference).query(queries) returns, on easy and adversarial pairs.
+
+
+class CountingTree(cKDTree):
+    """A cKDTree that records how many points each ``query`` call asked about."""
+
+    queried: list[int]
+
+    def query(self, x: np.ndarray, *args: object, **kwargs: object) -> tuple[np.ndarray, ...]:
+        self.queried.append(len(x))
+        return super().query(x, *args, **kwargs)
+
+
+def counting_tree(points: np.ndarray) -> CountingTree:
+    tree = CountingTree(points, leafsize=64, balanced_tree=False, compact_nodes=False)
+    tree.queried = []
+    return tree
+
+
+def surface_points(mesh: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
+    points, _ = trimesh.sample.sample_surface(mesh, n, seed=np.random.default_rng(seed))
+    return np.asarray(points)
+
+
+def sphere_points(n: int, seed: int, radius: float = 1.0) -> np.ndarray:
+    """Points on an exact sphere: from its centre every one is (nearly) equally far."""
+    directions = np.random.default_rng(seed).normal(size=(n, 3))
+    return radius * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+
+
+def needle(n: int) -> np.ndarray:
+    return surface_points(trimesh.creation.box((0.05, 0.05, 2.0)), n, seed=1)
+
+
+def ball(n: int) -> np.ndarray:
+    return surface_points(trimesh.creation.icosphere(4), n, seed=2)
+
+
+def cloud(n: int) -> np.ndarray:
+    return np.random.default_rng(3).normal(scale=0.3, size=(n, 3))
+
+
+def cube(n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1, 1, size=(n, 3))
+
+
+PAIRS = {
+    "needle in ball": lambda: (needle(10_000), ball(10_000)),
+    "ball around needle": lambda: (ball(10_000), needle(10_000)),
+    "cloud vs sphere": lambda: (cloud(8_000), sphere_points(12_000, seed=4)),
+    "sphere vs cloud": lambda: (sphere_points(12_000, seed=4), cloud(8_000)),
+    "random cubes": lambda: (cube(10_000, seed=5), cube(10_000, seed=6)),
+    "coincident sets": lambda: (ball(5_000), ball(5_000)),
+    "repeated points": lambda: (cube(5_000, seed=7), np.repeat(cube(50, seed=8), 100, axis=0)),
+    "tiny vs large": lambda: (cube(3, seed=9), ball(20_000)),
+    "large vs tiny": lambda: (ball(20_000), cube(3, seed=9)),
+    "one point each": lambda: (cube(1, seed=10), cube(1, seed=11)),
+    "flat square vs line": lambda: (
+        np.c_[cube(6_000, seed=12)[:, :2], np.zeros(6_000)],
+        np.c_[np.zeros((6_000, 2)), np.linspace(-1, 1, 6_000)],
+    ),
+    "far from the origin": lambda: (needle(5_000) + 1e4, ball(5_000) + 1e4),
+}
+
+
+@pytest.mark.parametrize("method", ["kdtree", "grouped", "auto"])
+@pytest.mark.parametrize("pair", list(PAIRS))
+def test_nearest_distances_equal_the_kdtree_bit_for_bit(pair: str, method: Method) -> None:
+    queries, reference = PAIRS[pair]()
+    expected, _ = cKDTree(reference).query(queries)
+    distances = nearest_distances(queries, counting_tree(reference), method=method)
+    assert distances.dtype == np.float64
+    np.testing.assert_array_equal(distances, expected)
+
+
+def test_grouped_search_prunes_the_needle_in_the_ball_without_the_kdtree() -> None:
+    queries, reference = needle(10_000), ball(10_000)
+    tree = counting_tree(reference)
+    distances = nearest_distances(queries, tree, method="grouped")
+    assert tree.queried == []  # every query group was answered by the oriented bounds
+    np.testing.assert_array_equal(distances, cKDTree(reference).query(queries)[0])
+
+
+def test_groups_that_prune_too_little_fall_back_to_the_kdtree() -> None:
+    """From the centre of an exact sphere every point is equally far: no bound prunes, so the
+    groups there fall back (their distances still come out right); with a zero fallback
+    fraction every group does."""
+    reference = sphere_points(10_000, seed=13)
+    centre = np.random.default_rng(14).normal(scale=1e-9, size=(500, 3))
+    queries = np.concatenate([centre, 0.9 * sphere_points(2_000, seed=15)])
+    expected, _ = cKDTree(reference).query(queries)
+
+    tree = counting_tree(reference)
+    np.testing.assert_array_equal(nearest_distances(queries, tree, method="grouped"), expected)
+    assert len(tree.queried) == 1 and len(centre) <= tree.queried[0] < len(queries)
+
+    tree = counting_tree(reference)
+    distances = nearest_distances(queries, tree, method="grouped", fallback_fraction=0.0)
+    np.testing.assert_array_equal(distances, expected)
+    assert tree.queried == [len(queries)]
+
+
+@pytest.mark.parametrize(
+    ("kdtree_s", "grouped_s", "kdtree_calls"),
+    [(0.0, None, "probe, all"), (1.0, 0.0, "probe"), (1.0, 1e6, "probe, rest")],
+)
+def test_auto_answers_with_the_method_that_was_faster_on_a_sample(
+    monkeypatch: pytest.MonkeyPatch, kdtree_s: float, grouped_s: float | None, kdtree_calls: str
+) -> None:
+    """``"auto"`` times the kd-tree on every k-th query: fast, it queries all the points with
+    it; slow, it times the grouped search on every 16th query group and answers the others
+    with whichever was faster per query (a clock that reports the chosen times)."""
+    readings = iter([0.0, kdtree_s, 0.0, grouped_s])
+    monkeypatch.setattr(nearest, "perf_counter", lambda: next(readings))
+    queries, reference = needle(10_000), ball(10_000)
+    tree = counting_tree(reference)
+    distances = nearest_distances(queries, tree)
+    np.testing.assert_array_equal(distances, cKDTree(reference).query(queries)[0])
+    probe = len(queries[:: len(queries) // nearest.PROBE_QUERIES])
+    assert tree.queried[0] == probe
+    if kdtree_calls == "probe, all":
+        assert tree.queried == [probe, len(queries)]
+    elif kdtree_calls == "probe":
+        assert tree.queried == [probe]
+    else:  # the sampled groups keep their distances, the kd-tree answers the others
+        assert len(tree.queried) == 2 and 0.8 * len(queries) < tree.queried[1] < len(queries)
+
+
+@pytest.mark.parametrize("n_points", [1, 20_000])
+def test_shape_similarity_is_the_same_with_either_search(
+    monkeypatch: pytest.MonkeyPatch, n_points: int
+) -> None:
+    craft, reference = trimesh.creation.box((0.05, 0.05, 2.0)), trimesh.creation.icosphere(4)
+    results = []
+    for method in ("kdtree", "grouped"):
+        forced = functools.partial(nearest.nearest_distances, method=method)
+        monkeypatch.setattr(metrics, "nearest_distances", forced)
+        results.append(shape_similarity(craft, reference, n_points=n_points))
+    assert results[0] == results[1]

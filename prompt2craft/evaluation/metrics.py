@@ -11,6 +11,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, computed_field
 
 from prompt2craft.errors import ConfigurationError, Prompt2CraftError
+from prompt2craft.evaluation.nearest import nearest_distances
 
 if TYPE_CHECKING:  # pragma: no cover - trimesh is imported inside the functions that need it
     import trimesh
@@ -154,11 +155,12 @@ def shape_similarity(
     """Compare a craft's exterior surface with a reference mesh, as the paper evaluates.
 
     Each mesh is normalised independently (see ``Normalization``), then ``n_points`` points are
-    sampled uniformly by area on each surface (``trimesh.sample.sample_surface``) and nearest
-    neighbours are found in both directions with ``scipy.spatial.cKDTree``. Every face of the
-    meshes is sampled, so pass only exterior surfaces: for the craft, the union of its parts
-    with interior faces removed (not the concatenation of the part meshes); the reference is
-    used as loaded.
+    sampled uniformly by area on each surface (``trimesh.sample.sample_surface``) and exact
+    nearest neighbours are found in both directions (``scipy.spatial.cKDTree``, or where it
+    prunes badly a search with oriented leaf bounds that gives the same distances; see
+    ``prompt2craft.evaluation.nearest``). Every face of the meshes is sampled, so pass only
+    exterior surfaces: for the craft, the union of its parts with interior faces removed (not
+    the concatenation of the part meshes); the reference is used as loaded.
 
     Metrics (plain Euclidean distances, not squared): Chamfer = mean NN distance craft →
     reference + mean NN distance reference → craft; Hausdorff = max of the two maximum NN
@@ -175,8 +177,8 @@ def shape_similarity(
         threshold: F-score distance threshold, in normalised units (mesh units for ``"none"``).
         normalization: How each mesh is placed and scaled before sampling.
         seed: Non-negative integer seed of the surface sampling.
-        workers: Threads for the nearest-neighbour queries (-1: all cores); does not change
-            the result.
+        workers: Threads for the kd-tree nearest-neighbour queries (-1: all cores; the
+            oriented-bounds search runs on one thread); does not change the result.
 
     Returns:
         The metrics, with the settings and the scale factors applied.
@@ -224,12 +226,17 @@ def shape_similarity(
 
     # Sliding-midpoint trees without node shrinking, queried in the other tree's leaf order
     # (spatially coherent): exact nearest neighbours, 3-10x faster than cKDTree's defaults when
-    # one surface lies deep inside the other (benchmarks/metrics.py). Only aggregates are kept,
-    # so the query order does not matter.
+    # one surface lies deep inside the other (benchmarks/metrics.py); where the kd-tree still
+    # prunes badly, nearest_distances switches to a search with thin oriented leaf bounds (same
+    # distances, bit for bit). Only aggregates are kept, so the query order does not matter.
     craft_tree = cKDTree(craft_points, **_TREE_OPTIONS)
     reference_tree = cKDTree(reference_points, **_TREE_OPTIONS)
-    to_reference, _ = reference_tree.query(craft_points[craft_tree.indices], workers=workers)
-    to_craft, _ = craft_tree.query(reference_points[reference_tree.indices], workers=workers)
+    to_reference = nearest_distances(
+        craft_points[craft_tree.indices], reference_tree, workers=workers
+    )
+    to_craft = nearest_distances(
+        reference_points[reference_tree.indices], craft_tree, workers=workers
+    )
 
     precision = float(np.mean(to_reference < threshold))
     recall = float(np.mean(to_craft < threshold))
