@@ -334,23 +334,29 @@ def test_a_repairing_sweep_cut_off_at_any_record_resumes_to_the_same_tables(
 # ------------------------------------------------------------------------- kill -9 and resume
 
 
-def kill_mid_sweep(command: list[str], run: Path, env: dict[str, str], kills: list[int]) -> int:
-    """Start ``command`` once per entry of ``kills`` and ``kill -9`` it as soon as the run log
-    holds that many attempts (whatever the machine's speed), checking it was still running;
-    return the attempts logged."""
+def kill_mid_sweep(
+    command: list[str], run: Path, env: dict[str, str], total: int, kills: int, seed: int
+) -> int:
+    """Start ``command`` ``kills`` times and ``kill -9`` each as soon as it has logged a random
+    number of new attempts (whatever the machine's speed; all kills together aim at half of the
+    ``total``), checking it was still running; return the attempts logged."""
     log = run / "run.jsonl"
-    for target in kills:
+    rng = random.Random(seed)
+
+    def attempts() -> int:
+        return log.read_bytes().count(b'"type":"attempt"') if log.exists() else 0
+
+    for _ in range(kills):
+        target = attempts() + rng.randint(1, max(1, total // (2 * kills)))
         process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL)
         deadline = time.monotonic() + 60
-        while process.poll() is None and time.monotonic() < deadline:
-            if log.exists() and log.read_bytes().count(b'"type":"attempt"') >= target:
-                break
+        while process.poll() is None and time.monotonic() < deadline and attempts() < target:
             time.sleep(0.005)
         os.kill(process.pid, signal.SIGKILL)
         process.wait()
         assert process.returncode == -signal.SIGKILL  # killed mid-sweep, not finished
     logged = sum(r["type"] == "attempt" for r in read_records(run))
-    assert kills[-1] <= logged
+    assert kills <= logged < total
     return logged
 
 
@@ -366,8 +372,7 @@ def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
     expected = tables(reference)
     total = sum(r["type"] == "attempt" for r in read_records(reference))
     run = tmp_path / "run"
-    kills = sorted(random.Random(8).sample(range(1, total * 3 // 4), 5))
-    kill_mid_sweep([*command, "--out", str(run), *options], run, env, kills)
+    kill_mid_sweep([*command, "--out", str(run), *options], run, env, total, kills=5, seed=8)
     subprocess.run([*command, "--out", str(run), *options], check=True, env=env)
     assert tables(run) == expected
     records = read_records(run)
@@ -375,7 +380,7 @@ def test_resume_after_kill_9_at_random_moments_gives_the_uninterrupted_tables(
     assert len(done) == len(set(done)) == total  # no completed attempt was requested twice
     trials = [r["key"] for r in records if r["type"] == "trial"]
     assert len(trials) == len(set(trials)) == 24 * 4
-    assert sum(r["type"] == "session" for r in records) == len(kills) + 1
+    assert sum(r["type"] == "session" for r in records) == 5 + 1
 
 
 def answer_by_content(received: Received) -> Reply:
@@ -422,8 +427,7 @@ def test_resume_after_kill_9_of_a_sweep_through_the_loopback_server(
     expected = tables(reference)
     total = sum(r["type"] == "attempt" for r in read_records(reference))
     run = tmp_path / "run"
-    kills = sorted(random.Random(9).sample(range(1, total * 3 // 4), 3))
-    logged = kill_mid_sweep([*command, "--out", str(run), *options], run, env, kills)
+    logged = kill_mid_sweep([*command, "--out", str(run), *options], run, env, total, 3, seed=9)
     before = loopback_llm.count
     subprocess.run([*command, "--out", str(run), *options], check=True, env=env)
     assert loopback_llm.count - before == total - logged  # the resume asks only what is missing
