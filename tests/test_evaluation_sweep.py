@@ -406,7 +406,7 @@ def test_resume_after_kill_9_of_a_sweep_through_the_loopback_server(
     tmp_path: Path, loopback_llm: LoopbackLLM
 ) -> None:
     loopback_llm.responder = answer_by_content
-    manifest = make_manifest(tmp_path, copies=2)  # 16 images x 4 strategies
+    manifest = make_manifest(tmp_path, copies=3)  # 24 images x 4 strategies
     config = tmp_path / "loopback.toml"
     backend = {
         "type": "litellm",
