@@ -603,13 +603,28 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from prompt2craft.evaluation.report import write_report
+    from prompt2craft.evaluation.report import default_report_folder, report
 
-    result = write_report(args.run, args.out)
+    result = report(args.run)
+    out = Path(args.out) if args.out is not None else default_report_folder(args.run)
+    written = result.write(out)
     if args.json:
-        _print_json({"table1": json.loads(result.table1.to_json(orient="records"))})
+        tables = {"table1": result.table1, "table2": result.table2, "table3": result.table3}
+        _print_json(
+            {
+                "out": str(out),
+                "files": sorted(written),
+                "names": result.names,
+                **{
+                    name: None if frame is None else json.loads(frame.to_json(orient="records"))
+                    for name, frame in tables.items()
+                },
+                "notes": result.notes,
+            }
+        )
     else:
         print(result.markdown())
+        print(f"wrote {out}/: {', '.join(sorted(written))}")
     return EXIT_OK
 
 
@@ -880,7 +895,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("run", metavar="RUN_DIR", help="run folder of `prompt2craft evaluate`")
     report.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/report)")
-    report.add_argument("--json", action="store_true", help="print Table I as JSON")
+    report.add_argument(
+        "--json", action="store_true", help="print the tables, files and notes as JSON"
+    )
     report.set_defaults(handler=cmd_report)
 
     base = commands.add_parser(

@@ -258,6 +258,12 @@ def test_cli_evaluate_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[s
     header = (tmp_path / "rep" / "table1.csv").read_text().splitlines()[0]
     assert header.startswith("category,none,resample,resample +,repair+resample,")
     assert "repair+resample repaired" in header
+    assert main(["report", str(run), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["names"] == ["none", "resample", "repair+resample"]
+    assert printed["table2"] is None and printed["table3"][-1]["category"] == "total"
+    assert {"table1.csv", "success.png", "failures.png", "report.md"} <= set(printed["files"])
+    assert (run / "report" / "success.png").is_file()  # the default folder
     assert main(["report", str(tmp_path / "nothing")]) == 2
 
 

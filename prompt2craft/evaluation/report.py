@@ -238,13 +238,16 @@ def report(
 def write_report(
     run: str | os.PathLike[str], out: str | os.PathLike[str] | None = None, **options: Any
 ) -> Report:
-    """``report(run)`` written to ``out`` (default: ``RUN_DIR/report``)."""
+    """``report(run)`` written to ``out`` (default: ``default_report_folder(run)``)."""
     result = report(run, **options)
-    run_dir = Path(run)
-    if run_dir.suffix == ".jsonl":
-        run_dir = run_dir.parent
-    result.write(Path(out) if out is not None else run_dir / "report")
+    result.write(Path(out) if out is not None else default_report_folder(run))
     return result
+
+
+def default_report_folder(run: str | os.PathLike[str]) -> Path:
+    """Where a run's report goes by default: ``RUN_DIR/report``."""
+    run_dir = Path(run)
+    return (run_dir.parent if run_dir.suffix == ".jsonl" else run_dir) / "report"
 
 
 def _ordered(names: list[str]) -> list[str]:
