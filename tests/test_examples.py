@@ -72,3 +72,12 @@ def test_pipeline_notebook_runs_offline_and_saves(
     assert (tmp_path / "out" / "craft.glb").is_file()
     assert p2c.CraftResult.load(tmp_path / "out") == result
     assert "truck (rolling): ok" in capsys.readouterr().out
+
+
+def test_the_example_manifest_lists_every_example_image() -> None:
+    from prompt2craft.evaluation.dataset import load_dataset
+
+    data = load_dataset(EXAMPLES / "images" / "manifest.csv")
+    images = sorted((EXAMPLES / "images").glob("*.png"))
+    assert sorted(sample.image for sample in data) == images
+    assert all(sample.image.stem == sample.category for sample in data)
