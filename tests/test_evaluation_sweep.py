@@ -159,6 +159,20 @@ def test_a_different_sweep_in_the_same_folder_is_refused(tmp_path: Path) -> None
         sweep(pipelines()[:2], manifest, out=run, executor="thread")
 
 
+def test_a_log_of_an_older_format_is_not_resumed_but_still_reported(tmp_path: Path) -> None:
+    manifest = make_manifest(tmp_path)
+    run = tmp_path / "run"
+    sweep(pipelines()[:2], manifest, out=run, executor="thread")
+    log = run / "run.jsonl"
+    lines = log.read_text().splitlines(keepends=True)
+    header = json.loads(lines[0])
+    header["format"] = "prompt2craft.runlog/1"
+    log.write_text(json.dumps(header) + "\n" + "".join(lines[1:]))
+    with pytest.raises(p2c.ConfigurationError, match=r"format 'prompt2craft\.runlog/1'"):
+        sweep(pipelines()[:2], manifest, out=run, executor="thread")
+    assert report(run).table1.set_index("category").loc["overall", "none n"] == 8
+
+
 def test_a_torn_last_line_is_tolerated_and_cut_off(tmp_path: Path) -> None:
     manifest = make_manifest(tmp_path)
     run = tmp_path / "run"

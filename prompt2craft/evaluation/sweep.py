@@ -374,6 +374,13 @@ class _Driver:
             records = []
         if records:
             first = records[0]
+            if first.get("type") == "sweep" and first.get("format") != FORMAT:
+                log.close()
+                raise RunLogError(
+                    f"{self.out} holds a sweep log of format {first.get('format')!r}; this "
+                    f"version resumes only {FORMAT!r} logs: give a new --out folder (`report` "
+                    f"still reads the old one)"
+                )
             if first.get("type") != "sweep" or _digest(first) != _digest(header):
                 log.close()
                 raise RunLogError(
