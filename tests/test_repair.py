@@ -191,3 +191,17 @@ def test_the_wheel_that_did_not_turn_is_edited() -> None:
     assert p2c.judge(answer, category="skateboard").failed_stage == "physics"
     result = p2c.repair(answer, category="skateboard")
     assert result.ok and len(result.edits) == 1 and result.edits[0].startswith("Wheel_3: ")
+
+
+def test_a_hole_in_the_wrong_place_is_moved_when_the_failure_names_what_is_inserted() -> None:
+    parts = json.loads(template("bus"))
+    body = next(p for p in parts if p["Name"] == "Body_1")
+    hole = next(m for m in body["Modifications"] if m["Name"] == "Hole_2")
+    hole["Align_x"] = "FRONT" if hole["Align_x"] != "FRONT" else "BACK"  # onto the other axle
+    answer = json.dumps(parts)
+    failed = p2c.judge(answer, category="bus")
+    assert failed.failed_stage == "position"
+    assert "Body_1" not in json.dumps([f.details for f in failed.failures])  # only the axles
+    result = p2c.repair(answer, category="bus")
+    assert result.ok and result.edits[0].startswith("Body_1: Align_x of Hole_")  # either hole
+    assert p2c.judge(result.plan.to_json(), category="bus").ok  # type: ignore[union-attr]

@@ -385,6 +385,7 @@ def _edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
         for name in sorted(named):
             yield from _move(by_name[name])
             yield from _move_holes(by_name[name])
+            yield from _move_host_holes(by_name[name], by_name)
             yield from _swap(by_name[name], judge)
             yield from _reorient(by_name[name])
         for name in sorted(named):
@@ -532,9 +533,12 @@ HOLE_TOKENS = {
 }
 
 
-def _move_holes(part: dict[str, Any]) -> Iterator[Edit]:
-    """Each other position token of each of the part's holes (a hole in the wrong place)."""
+def _move_holes(part: dict[str, Any], only: Any = None) -> Iterator[Edit]:
+    """Each other position token of each of the part's holes (a hole in the wrong place), or of
+    the hole named ``only``."""
     for index, modification in enumerate(part.get("Modifications", [])):
+        if only is not None and modification.get("Name") != only:
+            continue
         for key, tokens in HOLE_TOKENS.items():
             value = modification.get(key, "")
             if "_" in value:  # the direction token: the hole's axis
@@ -545,6 +549,15 @@ def _move_holes(part: dict[str, Any]) -> Iterator[Edit]:
                         f"{part['Name']}: {key} of {modification.get('Name')} {value} -> {token}",
                         _hole(part["Name"], index, key, token),
                     )
+
+
+def _move_host_holes(part: dict[str, Any], by_name: dict[str, Any]) -> Iterator[Edit]:
+    """The holes the part is inserted into, moved (an axle placed by a hole in the wrong place:
+    the failure names the axle, not the part with the hole)."""
+    for connection in part.get("Connections", []):
+        host = by_name.get(connection.get("to_part"))
+        if connection.get("contact_type") == "Inserted" and host is not None:
+            yield from _move_holes(host, only=connection.get("to_modification"))
 
 
 def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[Edit]:
