@@ -40,7 +40,6 @@ from prompt2craft.evaluation.dataset import Dataset, Sample, load_dataset
 from prompt2craft.evaluation.runlog import FORMAT, RunLog, RunLogError, latest, read_records
 
 if TYPE_CHECKING:
-    from prompt2craft.llm.base import LLMRequest, LLMResponse
     from prompt2craft.pipeline.judge import Judge
     from prompt2craft.pipeline.pipeline import Pipeline
     from prompt2craft.pipeline.repair import RepairResult
@@ -186,16 +185,12 @@ def sweep(
         error_window=error_window,
         on_trial=on_trial,
     )
+    from prompt2craft.pipeline.pipeline import run_coroutine
+
     pool, owned, closer = _executor(executor, workers)
     try:
         driver.executor = pool
-        coroutine = driver.run()
-        try:
-            asyncio.get_running_loop()
-        except RuntimeError:
-            return asyncio.run(coroutine)
-        with concurrent.futures.ThreadPoolExecutor(1) as thread:  # inside a running loop
-            return thread.submit(asyncio.run, coroutine).result()
+        return run_coroutine(driver.run())
     finally:
         if owned:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -650,7 +645,7 @@ class _Driver:
         try:
             async with self.gate:
                 await self._pace()
-                response = await self._complete(self.named[name], request)
+                response = await self.named[name].acomplete(request)
         except LLMError as error:
             record["error"] = {
                 "type": type(error).__name__,
@@ -718,21 +713,6 @@ class _Driver:
             self._next_start = max(now, self._next_start) + 1.0 / self.rate_limit
         if wait > 0:
             await asyncio.sleep(wait)
-
-    async def _complete(self, pipe: Pipeline, request: LLMRequest) -> LLMResponse:
-        from prompt2craft.llm.base import LLMResponse
-
-        llm = pipe.llm
-        start = time.perf_counter()
-        if hasattr(llm, "acomplete"):
-            response = await llm.acomplete(request)
-        else:
-            response = await asyncio.to_thread(llm.complete, request)
-        if not isinstance(response, LLMResponse):
-            raise LLMError(f"backend {llm!r} returned {type(response).__name__}")
-        if not response.cached and not response.latency_s:
-            response = response.model_copy(update={"latency_s": time.perf_counter() - start})
-        return response
 
 
 def _searched(record: dict[str, Any], original: Verdict) -> RepairResult:

@@ -7,9 +7,9 @@ import concurrent.futures
 import dataclasses
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.pipeline.judge import Judge, resolve_function_test, resolve_scene, settings_of
@@ -25,6 +25,8 @@ if TYPE_CHECKING:
     from prompt2craft.scene import Scene
 
 Select = Literal["first", "best"]
+
+T = TypeVar("T")
 
 MAX_CONFIG_BYTES = 1024 * 1024
 """The largest pipeline config file read (bytes)."""
@@ -302,15 +304,9 @@ class Pipeline:
         on_attempt: Callable[[Attempt], None] | None = None,
     ) -> CraftResult:
         """Generate a craft: see ``arun``. Works inside a running event loop too (Jupyter)."""
-        coroutine = self.arun(
-            category, image=image, function=function, seed=seed, on_attempt=on_attempt
+        return run_coroutine(
+            self.arun(category, image=image, function=function, seed=seed, on_attempt=on_attempt)
         )
-        try:
-            asyncio.get_running_loop()
-        except RuntimeError:
-            return asyncio.run(coroutine)
-        with concurrent.futures.ThreadPoolExecutor(1) as pool:  # a loop runs here: use another
-            return pool.submit(asyncio.run, coroutine).result()
 
     async def arun(
         self,
@@ -362,7 +358,7 @@ class Pipeline:
             while True:
                 request = current.to_request(seed=seed).model_copy(update={"sample": sample})
                 async with gate:
-                    response = await self._complete(request)
+                    response = await self.acomplete(request)
                 judge_start = time.perf_counter()
                 verdict = judge.llm_failure(response)
                 if verdict is None:
@@ -418,7 +414,14 @@ class Pipeline:
 
         return await asyncio.to_thread(repair, attempt.answer, judge=judge, seed=seed, **options())
 
-    async def _complete(self, request: LLMRequest) -> LLMResponse:
+    async def acomplete(self, request: LLMRequest) -> LLMResponse:
+        """One request through this pipeline's backend (its ``acomplete``, else ``complete`` on
+        a thread), checked to be an ``LLMResponse``, with the latency measured when the backend
+        did not set it (and the answer was not cached).
+
+        Raises:
+            LLMError: the backend failed or returned something else.
+        """
         start = time.perf_counter()
         if hasattr(self.llm, "acomplete"):
             response = await self.llm.acomplete(request)
@@ -441,6 +444,17 @@ class Pipeline:
             return self.to_config()
         except ConfigurationError:  # a live object without a spec: the result says so
             return {"note": "this pipeline holds components without a spec (live objects)"}
+
+
+def run_coroutine(coroutine: Coroutine[Any, Any, T]) -> T:
+    """Run ``coroutine`` to completion from synchronous code, also where an event loop is
+    already running in this thread (Jupyter): then on a loop of its own in another thread."""
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:
+        return asyncio.run(coroutine)
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
 
 
 def _repaired(attempt: Attempt, searched: RepairResult) -> Attempt:
