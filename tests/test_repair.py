@@ -135,8 +135,8 @@ def test_a_failed_search_reports_its_closest_miss() -> None:
     assert not result.ok and result.verdict.failed_stage == "position"
     assert result.partial and result.partial_failed_stage == "physics"
     assert "closest: past the position stage" in str(result)
-    plan = json.loads(wheel_on_wheel_and_glued_axles())
-    nothing = p2c.repair(json.dumps(plan), category="bus", max_edits=1, max_candidates=1)
+    answer = wheel_on_wheel_and_glued_axles()
+    nothing = p2c.repair(answer, category="bus", max_edits=1, max_candidates=1)
     assert nothing.candidates == 1 and nothing.partial == ()  # the first edit did not help
 
 
