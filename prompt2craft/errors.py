@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 
 class Prompt2CraftError(Exception):
     """Base class of every error raised by prompt2craft.
@@ -72,3 +75,67 @@ class LLMServerError(LLMError):
 
 class NetworkGuardError(LLMError):
     """A network LLM call was refused by the guard (tests allow only the loopback server)."""
+
+
+class InternalError(Prompt2CraftError, RuntimeError):
+    """prompt2craft itself failed, not the plan it judged: a geometry kernel, a MuJoCo model
+    build, a convex decomposition or a GL context raised, or an installed library no longer
+    behaves as we call it. Never a verdict and never feedback to the LLM: ``judge`` raises it,
+    the CLI exits 70, a sweep records the trial as an ``error``.
+
+    Attributes:
+        component: What failed (``"geometry kernel 'manifold'"``, ``"MuJoCo model build"``…).
+    """
+
+    def __init__(self, message: str, *, component: str | None = None) -> None:
+        super().__init__(message)
+        self.component = component
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Pickled across process and Dask workers: keep ``component`` (``args`` holds only the
+        # message) and the subclass.
+        return (_rebuild_internal, (type(self), str(self), self.component))
+
+
+def _rebuild_internal(kind: type[InternalError], message: str, component: str | None) -> Any:
+    return kind(message, component=component)
+
+
+MAX_DETAIL_CHARS = 400
+"""The most characters of the original exception's message kept in an ``InternalError``."""
+
+
+def internal_error(
+    component: str,
+    error: BaseException,
+    *,
+    parts: Sequence[str] = (),
+    library: str | None = None,
+) -> InternalError:
+    """An ``InternalError`` for ``error``, raised inside ``component`` while judging.
+
+    The message is one line: the component, the part(s), the original exception's type and
+    message, the installed version of ``library`` (a distribution name: ``manifold3d``,
+    ``coal``, ``mujoco``), and that it is prompt2craft's failure, not the plan's. Raise it
+    ``from error`` so the traceback keeps the cause.
+    """
+    detail = " ".join(str(error).split())
+    if len(detail) > MAX_DETAIL_CHARS:
+        detail = detail[: MAX_DETAIL_CHARS - 3] + "..."
+    where = ""
+    if parts:
+        names = ", ".join(f"'{name}'" for name in parts)
+        where = f" on part{'s' if len(parts) > 1 else ''} {names}"
+    versions = ""
+    if library is not None:
+        from importlib import metadata
+
+        try:
+            versions = f" ({library} {metadata.version(library)})"
+        except metadata.PackageNotFoundError:
+            versions = f" ({library}, version unknown)"
+    message = (
+        f"{component} failed{where}: {type(error).__name__}: {detail or '(no message)'}"
+        f"{versions}. This is prompt2craft's failure, not the plan's: the answer was not judged"
+    )
+    return InternalError(message, component=component)

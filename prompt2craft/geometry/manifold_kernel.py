@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from importlib.metadata import version as _version
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from prompt2craft.errors import ConfigurationError
+from prompt2craft.errors import ConfigurationError, InternalError
 from prompt2craft.registry import geometry_kernels
 
 if TYPE_CHECKING:
@@ -88,10 +90,12 @@ class ManifoldKernel:
     def _cylinder(self, diameter: float, length: float, axis: int) -> manifold3d.Manifold:
         from manifold3d import Manifold
 
-        solid = Manifold.cylinder(
-            length, diameter / 2, circular_segments=self.circular_segments, center=True
-        )
+        solid = Manifold.cylinder(length, diameter / 2, center=True, **self._segments())
         return solid.rotate(_ROTATE_TO_AXIS[axis])
+
+    def _segments(self) -> dict[str, int]:
+        """``Manifold.cylinder``'s keyword for the number of sides, with ours."""
+        return {cylinder_segments_keyword(): self.circular_segments}
 
     def _cut(self, hole: HoleCut) -> manifold3d.Manifold:
         from manifold3d import Manifold
@@ -105,15 +109,38 @@ class ManifoldKernel:
             shift[hole.axis] = hole.entry_face.sign * extra / 2
         if hole.diameter_mm is not None:
             radius = hole.diameter_mm / 2 / math.cos(math.pi / self.circular_segments)
-            cut = Manifold.cylinder(
-                length, radius, circular_segments=self.circular_segments, center=True
-            ).rotate(_ROTATE_TO_AXIS[hole.axis])
+            cut = Manifold.cylinder(length, radius, center=True, **self._segments()).rotate(
+                _ROTATE_TO_AXIS[hole.axis]
+            )
         else:
             size = list(hole.extents_mm)
             size[hole.axis] = length
             cut = Manifold.cube(size, center=True)
         center = [hole.center_mm[i] + shift[i] for i in range(3)]
         return cut.translate(center)
+
+
+@functools.cache
+def cylinder_segments_keyword() -> str:
+    """The keyword of ``Manifold.cylinder`` that sets its number of sides, read once from the
+    installed manifold3d's signature: ``circular_segments`` up to 3.x, ``quality`` from 4.0 (an
+    int there means the same polygon: same sides, same phase; measured in
+    ``tests/test_geometry_kernel.py``).
+
+    Raises:
+        InternalError: the installed manifold3d takes neither (a version we do not support).
+    """
+    from manifold3d import Manifold
+
+    signature = (Manifold.cylinder.__doc__ or "").split("\n", 1)[0]
+    for keyword in ("quality", "circular_segments"):
+        if f"{keyword}:" in signature:
+            return keyword
+    raise InternalError(
+        f"manifold3d {_version('manifold3d')}: Manifold.cylinder takes neither quality= nor "
+        f"circular_segments= ({signature or 'no signature'}); prompt2craft supports the "
+        f"manifold3d versions pyproject.toml allows: install one of them"
+    )
 
 
 def to_trimesh(solid: manifold3d.Manifold) -> trimesh.Trimesh:
