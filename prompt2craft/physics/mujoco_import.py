@@ -23,6 +23,9 @@ _STATE: dict[str, str] = {}
 """``"gl"``: the (normalised) ``MUJOCO_GL`` MuJoCo's GL context module was last loaded with, set
 only when prompt2craft made mujoco's first import (then ``physics.gl`` may reload that module)."""
 
+_IMPORTED: list[ModuleType] = []
+"""The fully imported ``mujoco`` module, once ``import_mujoco`` has returned it."""
+
 DISABLED = "disable"
 """The ``MUJOCO_GL`` value under which mujoco imports without any OpenGL backend."""
 
@@ -41,13 +44,16 @@ def import_mujoco() -> ModuleType:
     Raises:
         ImportError: mujoco is not installed (or broken for another reason than ``MUJOCO_GL``).
     """
-    module = sys.modules.get("mujoco")
-    if module is not None:
-        return module
+    if _IMPORTED:
+        return _IMPORTED[0]
+    # Not ``sys.modules.get("mujoco")``: while one thread runs mujoco's import, sys.modules
+    # already holds the partially initialised module, and a second thread handed that one fails
+    # on a missing attribute (``MjSpec``). ``importlib.import_module`` waits for an import in
+    # progress in another thread; the lock makes the MUJOCO_GL handling below run once.
     with _LOCK:
-        module = sys.modules.get("mujoco")
-        if module is not None:
-            return module
+        if _IMPORTED:
+            return _IMPORTED[0]
+        already = "mujoco" in sys.modules
         wanted = normalized_gl(os.environ.get("MUJOCO_GL"))
         try:
             module = importlib.import_module("mujoco")
@@ -57,7 +63,9 @@ def import_mujoco() -> ModuleType:
             module = _import_without_gl()
             _STATE["gl"] = DISABLED
         else:
-            _STATE["gl"] = wanted
+            if not already:
+                _STATE["gl"] = wanted
+        _IMPORTED.append(module)
         return module
 
 
