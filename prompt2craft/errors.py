@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 
 class Prompt2CraftError(Exception):
@@ -91,14 +90,8 @@ class InternalError(Prompt2CraftError, RuntimeError):
         super().__init__(message)
         self.component = component
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        # Pickled across process and Dask workers: keep ``component`` (``args`` holds only the
-        # message) and the subclass.
-        return (_rebuild_internal, (type(self), str(self), self.component))
-
-
-def _rebuild_internal(kind: type[InternalError], message: str, component: str | None) -> Any:
-    return kind(message, component=component)
+    # No ``__reduce__`` needed: ``BaseException.__reduce__`` gives ``(type, args, __dict__)``,
+    # so ``component`` survives pickling to and from process and Dask workers (tested).
 
 
 MAX_DETAIL_CHARS = 400
@@ -111,13 +104,14 @@ def internal_error(
     *,
     parts: Sequence[str] = (),
     library: str | None = None,
+    outcome: str = "the answer was not judged",
 ) -> InternalError:
     """An ``InternalError`` for ``error``, raised inside ``component`` while judging.
 
     The message is one line: the component, the part(s), the original exception's type and
     message, the installed version of ``library`` (a distribution name: ``manifold3d``,
-    ``coal``, ``mujoco``), and that it is prompt2craft's failure, not the plan's. Raise it
-    ``from error`` so the traceback keeps the cause.
+    ``coal``, ``mujoco``), and that it is prompt2craft's failure, not the plan's, then
+    ``outcome``. Raise it ``from error`` so the traceback keeps the cause.
     """
     detail = " ".join(str(error).split())
     if len(detail) > MAX_DETAIL_CHARS:
@@ -136,6 +130,6 @@ def internal_error(
             versions = f" ({library}, version unknown)"
     message = (
         f"{component} failed{where}: {type(error).__name__}: {detail or '(no message)'}"
-        f"{versions}. This is prompt2craft's failure, not the plan's: the answer was not judged"
+        f"{versions}. This is prompt2craft's failure, not the plan's: {outcome}"
     )
     return InternalError(message, component=component)

@@ -11,7 +11,7 @@ from parts import Vec, box, position_context, rod
 
 from prompt2craft.assembly import Assembly, HoleCut, PosedPart
 from prompt2craft.category import get_category
-from prompt2craft.errors import ConfigurationError
+from prompt2craft.errors import ConfigurationError, InternalError
 from prompt2craft.placement import place
 from prompt2craft.plan.models import CraftPlan, Face
 from prompt2craft.position import collision
@@ -250,12 +250,13 @@ def test_no_assembly_is_a_warning_not_an_error() -> None:
     assert report.ok and report.warnings
 
 
-def test_unusable_geometry_is_a_warning() -> None:
-    report = CollisionCheck().check(
-        ValidationContext(
-            plan=get_category("hammer").template,
-            scene=default_scene(),
-            assembly=Assembly(parts=(box("A", (float("nan"), 0, 0)), box("B", (1, 0, 0)))),
-        )
+def test_unusable_geometry_is_an_internal_error() -> None:
+    """No plan gives a NaN centre: the pair is not skipped with a warning (a pass), it is
+    prompt2craft's error (tests/test_internal_errors.py has the rest)."""
+    context = ValidationContext(
+        plan=get_category("hammer").template,
+        scene=default_scene(),
+        assembly=Assembly(parts=(box("A", (float("nan"), 0, 0)), box("B", (1, 0, 0)))),
     )
-    assert report.ok and "could not be checked" in report.warnings[0]
+    with pytest.raises(InternalError, match="part 'A' has a non-finite centre"):
+        CollisionCheck().check(context)

@@ -6,6 +6,16 @@
 ``table3.csv``, ``trials.csv``, the plots ``success.png`` and ``failures.png`` and ``report.md``.
 Everything is sorted and floats have a fixed format, so writing the report of the same log twice
 gives byte-identical files.
+
+Trials with status ``error`` (an ``InternalError``: prompt2craft could not judge an answer) are
+counted apart: they are in ``trials`` but in no table's numerator or denominator, and every
+table says how many there were (``Report.internal_error_note``, also in each DataFrame's
+``attrs["note"]`` and on top of each table in ``report.md``).
+
+The package versions each session of the sweep recorded are in ``Report.versions`` and the
+"Versions" section of ``report.md``; ``Report.warnings`` (on top of ``report.md``) says when a
+run mixes versions (a resume after an upgrade) or when they are not those of
+``requirements/lock.txt`` (a physics verdict can change with the engine).
 """
 
 from __future__ import annotations
@@ -15,7 +25,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.errors import ConfigurationError
 from prompt2craft.evaluation.runlog import RunLogError, latest, read_records
 from prompt2craft.evaluation.sweep import PAPER_STRATEGIES
 
@@ -51,6 +60,15 @@ class Report:
         names: The pipelines, in the order of the tables' columns.
         notes: Lines for ``report.md`` (what was skipped and why).
         similarity_points: Surface samples per mesh used for Table II.
+        internal_errors: Trials that ended in an internal error (status ``error``): excluded
+            from every table.
+        versions: The distinct package versions the run's sessions recorded, in order: each
+            ``{"sessions": [1, 2], "packages": {"python": "3.11.7", "mujoco": ..., ...}}``
+            (``None``: not installed); one entry unless the run was resumed under other
+            versions.
+        warnings: What makes the tables harder to reproduce: mixed versions, versions other
+            than ``requirements/lock.txt``'s (on top of ``report.md``; the CLI prints them on
+            stderr).
     """
 
     trials: pandas.DataFrame
@@ -60,6 +78,14 @@ class Report:
     names: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     similarity_points: int = SIMILARITY_POINTS
+    internal_errors: int = 0
+    versions: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def internal_error_note(self) -> str | None:
+        """The line every table carries when trials ended in an internal error (None if none)."""
+        return internal_error_note(self.internal_errors, len(self.trials))
 
     def write(self, out: str | os.PathLike[str]) -> dict[str, Path]:
         """Write the CSV files, the plots (``success.png``, ``failures.png``) and ``report.md``
@@ -94,13 +120,17 @@ class Report:
 
     def markdown(self) -> str:
         """The report as Markdown: the tables and notes."""
+        note = self.internal_error_note
+        on_top = [f"> {note}", ""] if note else []
         parts = [
             "# Sweep report",
             "",
+            *[line for warning in self.warnings for line in (f"> **Warning:** {warning}", "")],
             f"Pipelines: {', '.join(self.names)}. Trials: {len(self.trials)}.",
             "",
             "## Table I: success per class (%)",
             "",
+            *on_top,
             "Increments (`+`) are percentage points over `none` (the paper's parentheses); "
             "`<pipeline> repaired`: the trials (%) whose passing craft came from a repair "
             "search rather than directly from the LLM.",
@@ -111,6 +141,7 @@ class Report:
             "",
             "## Table III: failures per stage",
             "",
+            *on_top,
             "`first.*`: the first attempt (one per image and draw, shared by every pipeline); "
             "`<pipeline>.*`: the last attempt of that pipeline's failed trials (the paper's "
             "column is `resample`, after the 2nd re-prompt w/o feedback).",
@@ -124,6 +155,7 @@ class Report:
             parts += [
                 "## Table II: visual similarity",
                 "",
+                *on_top,
                 "Successful crafts of the best pipeline against the reference meshes; each mesh "
                 "normalised independently (centred, longest bounding-box side 2); "
                 f"{self.similarity_points} surface samples per mesh; F-score at 0.1. "
@@ -133,6 +165,8 @@ class Report:
                 _markdown_table(self.table2, digits=4),
                 "",
             ]
+        if self.versions:
+            parts += ["## Versions", "", _versions_table(self.versions), ""]
         if self.notes:
             parts += ["## Notes", "", *[f"- {note}" for note in self.notes], ""]
         return "\n".join(parts)
@@ -153,14 +187,9 @@ def report(
 
     Raises:
         RunLogError: no log, or a damaged one.
-        ConfigurationError: pandas is missing.
     """
-    try:
-        import pandas
-    except ImportError:
-        raise ConfigurationError(
-            'reports need pandas: pip install "prompt2craft[pandas]" (or pandas)'
-        ) from None
+    import pandas  # a dependency; imported here so that ``import prompt2craft`` stays light
+
     records = read_records(run)
     if not records or records[0].get("type") != "sweep":
         raise RunLogError(f"{run}: the log does not start with a sweep record")
@@ -212,6 +241,11 @@ def report(
         key=lambda c: c.map(order) if c.name == "name" else c,
     ).reset_index(drop=True)
     notes = []
+    errors = int((frame["status"] == "error").sum())
+    note = internal_error_note(errors, len(frame))
+    if note:
+        notes.append(note)
+    judged = frame[frame["status"] != "error"]  # an internal error is no success, no failure
     expected = len(header["dataset"]["samples"]) * header["draws"] * len(names)
     if len(frame) < expected:
         notes.append(f"{expected - len(frame)} of {expected} trials have not finished yet")
@@ -219,20 +253,107 @@ def report(
     samples = header["dataset"]["samples"]
     references = [s for s in samples if s.get("reference")]
     if references and similarity:
-        table2 = _table2(frame, names, samples, attempts, similarity_points)
+        table2 = _table2(judged, names, samples, attempts, similarity_points)
     elif references:
         notes.append("Table II skipped (similarity=False)")
     else:
         notes.append("Table II skipped: the dataset has no reference meshes")
+    categories = sorted(frame["category"].unique())  # also those whose trials all errored
+    table1 = _table1(judged, names, _repairing(trials.values()), categories)
+    table3 = _table3(judged, names, categories)
+    for table in (table1, table2, table3):
+        if table is not None and note:
+            table.attrs["note"] = note
+    versions = version_sets(records)
+    if not versions:
+        notes.append("the log records no package versions (no session record)")
     return Report(
         trials=frame.drop(columns=["first_key", "last_key"]),
-        table1=_table1(frame, names, _repairing(trials.values())),
-        table3=_table3(frame, names),
+        table1=table1,
+        table3=table3,
         table2=table2,
         names=names,
         notes=notes,
         similarity_points=similarity_points,
+        internal_errors=errors,
+        versions=versions,
+        warnings=version_warnings(versions),
     )
+
+
+def internal_error_note(errors: int, trials: int) -> str | None:
+    """``"3 of 48 trials ended in an internal error (…): not counted"``, or None for none."""
+    if not errors:
+        return None
+    return (
+        f"{errors} of {trials} trials ended in an internal error (prompt2craft's, not the "
+        f"LLM's): not counted in any table; fix it and run the same sweep again to judge them"
+    )
+
+
+def version_sets(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The distinct ``packages`` of a log's ``session`` records, in order, each with the
+    (1-based) sessions that recorded it: ``[{"sessions": [1, 2], "packages": {...}}]``."""
+    found: list[dict[str, Any]] = []
+    sessions = [r for r in records if r.get("type") == "session"]
+    for number, session in enumerate(sessions, start=1):
+        packages = {
+            str(name): None if version in (None, "not installed") else str(version)
+            for name, version in sorted(dict(session.get("packages") or {}).items())
+        }
+        for entry in found:
+            if entry["packages"] == packages:
+                entry["sessions"].append(number)
+                break
+        else:
+            found.append({"sessions": [number], "packages": packages})
+    return found
+
+
+def version_warnings(sets: list[dict[str, Any]], lock: dict[str, str] | None = None) -> list[str]:
+    """Warnings about a run's version sets: more than one (the run mixes versions), or
+    versions other than ``lock`` (default: the ones ``requirements/lock.txt`` pins, shipped as
+    ``prompt2craft/data/lock.toml``)."""
+    from prompt2craft.versions import differences, locked
+
+    warnings = []
+    if len(sets) > 1:
+        names = {name for entry in sets for name in entry["packages"]}
+        changed = sorted(n for n in names if len({e["packages"].get(n) for e in sets}) > 1)
+        detail = "; ".join(
+            f"{name} "
+            + ", ".join(
+                f"{entry['packages'].get(name) or 'not installed'} in "
+                f"{_sessions(entry['sessions'])}"
+                for entry in sets
+            )
+            for name in changed
+        )
+        warnings.append(
+            f"this run mixes package versions ({detail}): its trials were judged by different "
+            f"engines, so its tables compare verdicts of one version with another's; run the "
+            f"sweep again in a new folder to get tables of one set of versions"
+        )
+    lock = locked() if lock is None else lock
+    if sets and lock:
+        differ: dict[str, set[str]] = {}
+        for entry in sets:
+            for name, (mine, _) in differences(entry["packages"], lock).items():
+                differ.setdefault(name, set()).add(mine or "not installed")
+        if differ:
+            detail = ", ".join(
+                f"{name} {' and '.join(sorted(found))} (lock {lock[name]})"
+                for name, found in sorted(differ.items())
+            )
+            warnings.append(
+                f"the run's versions are not those of requirements/lock.txt: {detail}; the "
+                f"tables may not reproduce with the lock (docs/dependencies.md)"
+            )
+    return warnings
+
+
+def _sessions(numbers: list[int]) -> str:
+    return ("session " if len(numbers) == 1 else "sessions ") + ", ".join(map(str, numbers))
 
 
 def write_report(
@@ -269,10 +390,15 @@ def _repairing(trials: Any) -> set[str]:
     return {trial["name"] for trial in trials if "repairs" in trial}
 
 
-def _table1(frame: pandas.DataFrame, names: list[str], repairing: set[str]) -> pandas.DataFrame:
+def _table1(
+    frame: pandas.DataFrame,
+    names: list[str],
+    repairing: set[str],
+    categories: list[str] | None = None,
+) -> pandas.DataFrame:
     import pandas
 
-    categories = sorted(frame["category"].unique())
+    categories = sorted(frame["category"].unique()) if categories is None else categories
     rows = []
     for category in [*categories, "overall"]:
         part = frame if category == "overall" else frame[frame["category"] == category]
@@ -297,11 +423,13 @@ def _table1(frame: pandas.DataFrame, names: list[str], repairing: set[str]) -> p
     return pandas.DataFrame(rows, columns=columns)
 
 
-def _table3(frame: pandas.DataFrame, names: list[str]) -> pandas.DataFrame:
+def _table3(
+    frame: pandas.DataFrame, names: list[str], categories: list[str] | None = None
+) -> pandas.DataFrame:
     import pandas
 
     first = frame.drop_duplicates("first_key")
-    categories = sorted(frame["category"].unique())
+    categories = sorted(frame["category"].unique()) if categories is None else categories
     reprompting = [n for n in names if n != "none"]
     rows = []
     for category in [*categories, "total"]:
@@ -381,6 +509,19 @@ def _mean_by_category(values: list[dict[str, Any]], metrics: list[str]) -> panda
         n=("chamfer", "size"), **{m: (m, "mean") for m in metrics}
     )
     return table.reset_index()
+
+
+def _versions_table(sets: list[dict[str, Any]]) -> str:
+    """One row per package, one column per distinct set of versions (``_sessions`` heads it)."""
+    names: list[str] = []
+    for entry in sets:
+        names += [n for n in entry["packages"] if n not in names]
+    heads = ["version"] if len(sets) == 1 else [_sessions(e["sessions"]) for e in sets]
+    lines = ["| package | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
+    for name in names:
+        cells = [str(entry["packages"].get(name) or "not installed") for entry in sets]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _markdown_table(frame: pandas.DataFrame, digits: int = 1) -> str:

@@ -5,16 +5,21 @@
 - ``sweep``: written once, first: the format version, each pipeline's resolved config (no API
   key: ``Pipeline.to_config()`` holds none), the dataset's samples, draws per image and the seed.
   A resumed sweep must match it exactly.
-- ``session``: one per start (first run and every resume): time, pid, package versions.
+- ``session``: one per start (first run and every resume): time, pid, ``packages`` (the
+  versions of Python and the engines in that process: ``package_versions()``); a resume after
+  an upgrade shows as sessions with different versions (``report`` warns).
 - ``attempt``: one per LLM request: its key (pipeline settings other than the strategy,
   sample, draw, attempt index, a digest of the messages), sample id, draw, the pipeline that
   asked first (``chain``), attempt index, seed, the messages (images redacted), the raw
   response (text, usage, cost, latency), the verdict (every stage report), judge time; or
-  ``error`` (an ``LLMError`` after retries).
+  ``error`` (an ``LLMError`` after retries); or the response and ``internal_error`` (type,
+  message, component of an ``InternalError``: prompt2craft could not judge it) and no verdict,
+  so a resumed sweep judges that answer again without requesting it.
 - ``repair``: one per repair search (strategies that repair first): its key (the attempt's
   and a digest of the search options), the attempt's key, the options, the result (outcome,
   edits, candidates judged, time, the closest miss) and, when repaired, the repaired verdict.
-- ``trial``: one per finished (sample, draw, strategy) chain: ok, status, ``source`` (``llm``
+- ``trial``: one per finished (sample, draw, strategy) chain: ok, status (``ok``, ``failed``,
+  ``llm_error``, or ``error`` for an internal error: re-run on resume), ``source`` (``llm``
   or ``repair``: where the passing craft came from), the keys of its attempts (a successful
   repair's key last) and, for repairing strategies, of its repair searches.
 
@@ -27,7 +32,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -41,18 +45,8 @@ LOG_FILE = "run.jsonl"
 FORMAT = "prompt2craft.runlog/2"
 """The run log's format version (the ``sweep`` record's ``format``)."""
 
-PACKAGES = (
-    "prompt2craft",
-    "pydantic",
-    "numpy",
-    "scipy",
-    "trimesh",
-    "manifold3d",
-    "coal",
-    "mujoco",
-    "litellm",
-)
-"""The packages whose versions each ``session`` record lists."""
+EXTRA_PACKAGES = ("pydantic", "scipy")
+"""Packages whose versions each ``session`` record lists besides ``prompt2craft.versions``'s."""
 
 
 class RunLogError(ConfigurationError):
@@ -65,17 +59,12 @@ def log_path(run: str | os.PathLike[str]) -> Path:
     return path if path.suffix == ".jsonl" else path / LOG_FILE
 
 
-def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages a verdict depends on."""
-    from importlib import metadata
+def package_versions() -> dict[str, str | None]:
+    """Versions of Python and of the packages a verdict depends on (``prompt2craft.versions``
+    and ``EXTRA_PACKAGES``; None: not installed)."""
+    from prompt2craft.versions import versions
 
-    versions = {"python": sys.version.split()[0]}
-    for name in PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
+    return versions(EXTRA_PACKAGES)
 
 
 def read_records(run: str | os.PathLike[str]) -> list[dict[str, Any]]:

@@ -18,7 +18,14 @@ the loop so that
   too, once per failed attempt and set of repair options, logged like the attempts;
 - every attempt and every finished trial is appended to the run log (``runlog.py``), and a
   sweep started again with the same arguments reuses them: no completed attempt is requested
-  again.
+  again;
+- an ``InternalError`` while judging (prompt2craft's failure: kernel, coal, decomposition,
+  MuJoCo) is never a verdict: the attempt is logged with its answer and ``internal_error``
+  instead of a verdict, its trial ends with status ``error`` (not ``llm_error``, never a
+  failure of the LLM or the strategy), and the sweep goes on with the other trials; a resumed
+  sweep judges that answer again without requesting it again. When more than
+  ``max_error_rate`` of the first ``error_window`` trials end so, the sweep stops by raising
+  the ``InternalError`` (every record is kept).
 """
 
 from __future__ import annotations
@@ -35,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.errors import ConfigurationError, LLMError
+from prompt2craft.errors import ConfigurationError, InternalError, LLMError
 from prompt2craft.evaluation.dataset import Dataset, Sample, load_dataset
 from prompt2craft.evaluation.runlog import FORMAT, RunLog, RunLogError, latest, read_records
 
@@ -66,6 +73,8 @@ class SweepResult:
         trials: Trials of the sweep (pipelines x images x draws).
         ok: Trials that ended with a craft passing every stage.
         errors: Trials that ended with an ``LLMError``.
+        internal_errors: Trials that ended with an ``InternalError`` (status ``error``): not
+            judged, so neither a success nor a failure; a resumed sweep judges them again.
         requested: LLM requests made by this call.
         reused: Attempts and repair searches taken from the run log (an earlier call).
         shared: Attempts and repair searches shared between pipelines (the same request).
@@ -77,6 +86,7 @@ class SweepResult:
     trials: int = 0
     ok: int = 0
     errors: int = 0
+    internal_errors: int = 0
     requested: int = 0
     reused: int = 0
     shared: int = 0
@@ -86,10 +96,15 @@ class SweepResult:
 
     def __str__(self) -> str:
         repaired = f", {self.repaired} by repair" if self.repaired else ""
+        internal = (
+            f", {self.internal_errors} internal errors (prompt2craft's, not judged)"
+            if self.internal_errors
+            else ""
+        )
         return (
-            f"{self.ok}/{self.trials} trials ok{repaired} ({self.errors} LLM errors) over "
-            f"{', '.join(self.names)}; {self.requested} requests, {self.reused} reused from the "
-            f"log, {self.shared} shared; {self.wall_s:.1f} s -> {self.out}"
+            f"{self.ok}/{self.trials} trials ok{repaired} ({self.errors} LLM errors{internal}) "
+            f"over {', '.join(self.names)}; {self.requested} requests, {self.reused} reused "
+            f"from the log, {self.shared} shared; {self.wall_s:.1f} s -> {self.out}"
         )
 
 
@@ -154,7 +169,8 @@ def sweep(
         workers: Processes/threads of a local executor (default: CPU count, at most 8).
         progress: Show a tqdm progress bar (default: when stderr is a terminal).
         max_error_rate: Stop (``SweepAborted``) when more than this fraction of the first
-            ``error_window`` finished trials ended with an ``LLMError``.
+            ``error_window`` finished trials ended with an ``LLMError``; stop (raising the
+            ``InternalError``) when more than this fraction ended in an internal error.
         error_window: See ``max_error_rate``.
         on_trial: Called with each trial record as it is written.
 
@@ -165,6 +181,8 @@ def sweep(
         ConfigurationError: a pipeline without a config (live objects), duplicate names, a log
             of another sweep in ``out``, a bad dataset.
         SweepAborted: the error threshold was crossed (the log keeps every record).
+        InternalError: the threshold was crossed by trials that prompt2craft could not judge
+            (below it they are recorded with status ``error`` and the sweep goes on).
     """
     named = _named(pipelines)
     data = load_dataset(dataset)
@@ -187,15 +205,12 @@ def sweep(
     )
     from prompt2craft.pipeline.pipeline import run_coroutine
 
-    pool, owned, closer = _executor(executor, workers)
+    pool, close = _executor(executor, workers)
     try:
         driver.executor = pool
         return run_coroutine(driver.run())
     finally:
-        if owned:
-            pool.shutdown(wait=True, cancel_futures=True)
-        if closer is not None:
-            closer()
+        close()
 
 
 def _named(pipelines: Any) -> dict[str, Pipeline]:
@@ -226,19 +241,24 @@ def _named(pipelines: Any) -> dict[str, Pipeline]:
 
 def _executor(
     executor: Any, workers: int | None
-) -> tuple[concurrent.futures.Executor, bool, Callable[[], None] | None]:
+) -> tuple[concurrent.futures.Executor, Callable[[], None]]:
+    """The executor to judge on, and what closes it after the sweep (nothing for the caller's
+    own executor; only a standard library pool takes ``cancel_futures``)."""
     count = workers or min(os.cpu_count() or 1, 8)
     if isinstance(executor, concurrent.futures.Executor):
         warm_up()  # it may run the stages on threads of this process
-        return executor, False, None
+        return executor, lambda: None
+    pool: concurrent.futures.Executor
     if executor in (None, "local", "process", "processes"):
         import multiprocessing
 
         context = multiprocessing.get_context("spawn")  # never fork a process with threads
-        return concurrent.futures.ProcessPoolExecutor(count, mp_context=context), True, None
+        pool = concurrent.futures.ProcessPoolExecutor(count, mp_context=context)
+        return pool, functools.partial(pool.shutdown, wait=True, cancel_futures=True)
     if executor in ("thread", "threads"):
         warm_up()
-        return concurrent.futures.ThreadPoolExecutor(count), True, None
+        pool = concurrent.futures.ThreadPoolExecutor(count)
+        return pool, functools.partial(pool.shutdown, wait=True, cancel_futures=True)
     if isinstance(executor, str) and (executor == "dask" or executor.startswith("dask:")):
         try:
             from distributed import Client, LocalCluster
@@ -254,12 +274,15 @@ def _executor(
             cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True)
             client = Client(cluster)
 
-        def close() -> None:
+        pool = client.get_executor()
+
+        def close() -> None:  # distributed's ClientExecutor.shutdown takes no cancel_futures
+            pool.shutdown(wait=True)
             client.close()
             if cluster is not None:
                 cluster.close()
 
-        return client.get_executor(), True, close
+        return pool, close
     raise ConfigurationError(
         f"unknown executor {executor!r}: use local, thread, dask, dask:ADDRESS or an Executor"
     )
@@ -384,9 +407,16 @@ class _Driver:
                 )
         else:
             log.write(header)
-        self.attempts = {k: r for k, r in latest(records, "attempt").items() if "error" not in r}
+        logged = latest(records, "attempt")
+        self.attempts = {
+            k: r for k, r in logged.items() if "error" not in r and "internal_error" not in r
+        }
+        # answers whose judging failed inside prompt2craft: judged again, never requested again
+        self.unjudged = {k: r for k, r in logged.items() if "internal_error" in r}
         self.repairs = latest(records, "repair")
-        self.trials = latest(records, "trial")
+        self.trials = {
+            k: r for k, r in latest(records, "trial").items() if r.get("status") != "error"
+        }
         self.logged = set(self.attempts) | set(self.repairs)  # from earlier calls
         log.session()
         return log
@@ -400,6 +430,7 @@ class _Driver:
         self.rate_lock = asyncio.Lock()
         self.finished = 0
         self.failed_llm = 0
+        self.failed_internal = 0
         jobs = [
             (name, sample, draw)
             for sample in self.data
@@ -447,6 +478,9 @@ class _Driver:
         if record["status"] == "llm_error":
             self.result.errors += 1
             self.failed_llm += 1
+        if record["status"] == "error":
+            self.result.internal_errors += 1
+            self.failed_internal += 1
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix(ok=self.result.ok, errors=self.result.errors, refresh=False)
@@ -459,6 +493,20 @@ class _Driver:
                 f"{self.failed_llm} of the first {self.finished} trials failed with an LLM "
                 f"error (more than {self.max_error_rate:.0%}); the sweep stopped. Last error: "
                 f"{record.get('error')}. Fix the provider and run the same command to resume."
+            )
+        if (
+            self.failed_internal
+            and self.finished >= min(self.error_window, self.result.trials)
+            and self.failed_internal > self.max_error_rate * self.finished
+        ):
+            last = record.get("error") or {}
+            raise InternalError(
+                f"{self.failed_internal} of the first {self.finished} trials ended in an "
+                f"internal error (more than {self.max_error_rate:.0%}): prompt2craft cannot "
+                f"judge these answers, so the sweep stopped. Last error: {last.get('message')} "
+                f"Fix it (or report it) and run the same command to resume: those answers are "
+                f"judged again, not requested again.",
+                component=last.get("component") or "sweep",
             )
 
     def _judge(self, name: str, sample: Sample) -> Judge:
@@ -539,6 +587,9 @@ class _Driver:
             if "error" in record:
                 status, error = "llm_error", record["error"]
                 break
+            if "internal_error" in record:  # not judged: no verdict, nothing for the strategy
+                status, error = "error", record["internal_error"]
+                break
             verdict = self.verdicts.get(akey)
             if verdict is None:
                 verdict = Verdict.model_validate(record["verdict"])
@@ -557,6 +608,9 @@ class _Driver:
                     functools.partial(self._repair, rkey, record, answer, seed, judge, options),
                 )
                 repairs.append(rkey)
+                if "internal_error" in repaired:  # the search could not judge a candidate
+                    status, error = "error", repaired["internal_error"]
+                    break
                 searched = _searched(repaired, verdict)
                 if searched.ok:
                     keys.append(rkey)
@@ -642,20 +696,28 @@ class _Driver:
             "seed": seed,
             "messages": redact_messages(prompt.messages),
         }
-        try:
-            async with self.gate:
-                await self._pace()
-                response = await self.named[name].acomplete(request)
-        except LLMError as error:
-            record["error"] = {
-                "type": type(error).__name__,
-                "message": str(error),
-                "status": getattr(error, "status", None) or getattr(error, "status_code", None),
-            }
-            self.log.write(record)
-            self.attempts[akey] = record  # this call reuses it; a resumed sweep asks again
-            return record
-        self.result.requested += 1
+        earlier = self.unjudged.pop(akey, None)
+        if earlier is not None:  # an earlier call got the answer but could not judge it
+            from prompt2craft.llm.base import LLMResponse
+
+            response = LLMResponse.model_validate(earlier["response"])
+            self.result.reused += 1
+        else:
+            try:
+                async with self.gate:
+                    await self._pace()
+                    response = await self.named[name].acomplete(request)
+            except LLMError as error:
+                status = getattr(error, "status", None) or getattr(error, "status_code", None)
+                record["error"] = {
+                    "type": type(error).__name__,
+                    "message": str(error),
+                    "status": status,
+                }
+                self.log.write(record)
+                self.attempts[akey] = record  # this call reuses it; a resumed sweep asks again
+                return record
+            self.result.requested += 1
         record["response"] = response.model_dump(mode="json")
         verdict = judge.llm_failure(response)
         if verdict is not None:
@@ -664,11 +726,15 @@ class _Driver:
             self.verdicts[akey] = verdict
         else:
             loop = asyncio.get_running_loop()
-            text, judge_s = await loop.run_in_executor(
-                self.executor, _judge_job, judge, response.text, seed
-            )
-            record["verdict"] = json.loads(text)
-            record["judge_s"] = judge_s
+            try:
+                text, judge_s = await loop.run_in_executor(
+                    self.executor, _judge_job, judge, response.text, seed
+                )
+            except InternalError as error:  # the answer is kept, the verdict is missing
+                record["internal_error"] = _internal_record(error)
+            else:
+                record["verdict"] = json.loads(text)
+                record["judge_s"] = judge_s
         self.log.write(record)
         self.attempts[akey] = record
         return record
@@ -683,7 +749,14 @@ class _Driver:
         options: dict[str, Any],
     ) -> dict[str, Any]:
         loop = asyncio.get_running_loop()
-        text = await loop.run_in_executor(self.executor, _repair_job, judge, answer, seed, options)
+        try:
+            text = await loop.run_in_executor(
+                self.executor, _repair_job, judge, answer, seed, options
+            )
+        except InternalError as error:  # no search result: not logged, a resume searches again
+            failed = {"type": "repair", "key": rkey, "internal_error": _internal_record(error)}
+            self.repairs[rkey] = failed
+            return failed
         found = json.loads(text)
         verdict = found.pop("verdict")
         found.pop("plan", None)
@@ -713,6 +786,15 @@ class _Driver:
             self._next_start = max(now, self._next_start) + 1.0 / self.rate_limit
         if wait > 0:
             await asyncio.sleep(wait)
+
+
+def _internal_record(error: InternalError) -> dict[str, Any]:
+    """What the log keeps of an ``InternalError``: type, message and component."""
+    return {
+        "type": type(error).__name__,
+        "message": str(error),
+        "component": getattr(error, "component", None),
+    }
 
 
 def _searched(record: dict[str, Any], original: Verdict) -> RepairResult:

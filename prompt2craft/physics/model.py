@@ -4,12 +4,20 @@ Frames and units: the assembly is in millimetres (X front, Y left, Z up); the mo
 after scaling, ``m = mm * settings.scale / 1000``, in the same axes. A body sits at its group's
 bounding-box centre; its geoms are placed relative to it. mujoco is imported inside the functions,
 so importing this module stays light; it never configures OpenGL (rendering does: ``physics.gl``).
+
+Two kinds of error: ``CraftModelError`` is a rule-based rejection of the craft (hole layouts that
+``physics.decompose.decomposable`` documents as unsupported, an assembly without parts), which
+the physics stage reports as ``physics.model_error``; anything else that fails while building
+(the convex decomposition raising or giving no pieces, manifold3d's hull, MuJoCo's spec calls
+or ``compile()``) is prompt2craft's failure and raised as ``InternalError``, never a verdict.
+A ``customize`` hook's own exceptions propagate unchanged.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from prompt2craft.assembly import Assembly, PosedPart
-from prompt2craft.errors import Prompt2CraftError
+from prompt2craft.errors import InternalError, Prompt2CraftError, internal_error
 from prompt2craft.physics.settings import PhysicsSettings
 
 if TYPE_CHECKING:
@@ -55,7 +63,8 @@ _FOVY_DEG = 45.0
 
 
 class CraftModelError(Prompt2CraftError, ValueError):
-    """An assembly cannot be turned into a MuJoCo model (the message names the part and why)."""
+    """An assembly cannot be turned into a MuJoCo model by a documented rule (the message names
+    the part and why): a hole layout ``decomposable`` refuses, or no parts at all."""
 
 
 @dataclass
@@ -212,26 +221,61 @@ def _camera_quat(direction: Sequence[float], up: Sequence[float]) -> list[float]
     return quat
 
 
-def _hull_volume(vertices: np.ndarray) -> float:
+def _hull_volume(vertices: np.ndarray, part: str) -> float:
     """Volume of the convex hull of ``vertices`` (manifold3d's hull: SciPy's costs ~0.4 s to
-    import on the first holed part)."""
+    import on the first holed part).
+
+    Raises:
+        InternalError: manifold3d failed, or the volume is not a positive number.
+    """
     from manifold3d import Manifold
 
-    return float(Manifold.hull_points(np.asarray(vertices, dtype=float)).volume())
+    try:
+        volume = float(Manifold.hull_points(np.asarray(vertices, dtype=float)).volume())
+        if not (math.isfinite(volume) and volume > 0):
+            raise ValueError(f"the hull of a convex piece has volume {volume!r}")
+    except Exception as error:
+        raise internal_error(
+            "manifold3d's convex hull of a convex piece", error, parts=[part], library="manifold3d"
+        ) from error
+    return volume
 
 
 def _convex_pieces(part: PosedPart, segments: int) -> list[np.ndarray]:
-    from prompt2craft.physics.decompose import convex_pieces
+    """The part's convex pieces.
 
+    Raises:
+        CraftModelError: ``decomposable`` gives a reason (a documented, unsupported layout).
+        InternalError: the decomposition of a supported layout raised or gave no pieces.
+    """
+    from prompt2craft.physics.decompose import convex_pieces, decomposable
+
+    reason = decomposable(part, segments=segments)
+    if reason is not None:
+        raise CraftModelError(
+            f"part {part.name!r} has holes that cannot be modelled in MuJoCo: {reason}"
+        )
     try:
         pieces = convex_pieces(part, segments=segments)
-    except ValueError as error:
-        raise CraftModelError(
-            f"part {part.name!r} has holes that cannot be modelled in MuJoCo: {error}"
+        if not pieces:
+            raise ValueError("a supported hole layout gave no convex pieces")
+        return [np.asarray(piece, dtype=float) for piece in pieces]
+    except Exception as error:
+        raise internal_error(
+            "the convex decomposition of a holed part", error, parts=[part.name], library="numpy"
         ) from error
-    if not pieces:
-        raise CraftModelError(f"part {part.name!r}: its holed shape gave no convex pieces")
-    return [np.asarray(piece, dtype=float) for piece in pieces]
+
+
+@contextlib.contextmanager
+def _mujoco_step(component: str, *parts: str) -> Iterator[None]:
+    """Raise what a MuJoCo call raises as an ``InternalError`` of ``component`` (a
+    ``CraftModelError`` or ``InternalError`` from inside passes unchanged)."""
+    try:
+        yield
+    except (CraftModelError, InternalError):
+        raise
+    except Exception as error:
+        raise internal_error(component, error, parts=parts, library="mujoco") from error
 
 
 def _add_environment(spec: mujoco.MjSpec, assembly: Assembly, settings: PhysicsSettings) -> Any:
@@ -361,8 +405,10 @@ def build_model(
         The compiled ``CraftModel``.
 
     Raises:
-        CraftModelError: a holed part cannot be decomposed into convex pieces, or MuJoCo
-            refused to compile the model (its message is included).
+        CraftModelError: a holed part has a hole layout ``physics.decompose.decomposable``
+            documents as unsupported, or the assembly has no parts (the plan's: a verdict).
+        InternalError: the decomposition, manifold3d's hull, a MuJoCo spec call or
+            ``compile()`` failed (prompt2craft's failure, not the plan's).
     """
     import time
 
@@ -374,10 +420,11 @@ def build_model(
     settings = settings or PhysicsSettings()
     if not len(assembly):
         raise CraftModelError("the assembly has no parts: there is nothing to simulate")
-    spec = mujoco.MjSpec()
-    spec.modelname = "craft"
-    _configure(spec, settings)
-    floor = _add_environment(spec, assembly, settings)
+    with _mujoco_step("MuJoCo building the model spec"):
+        spec = mujoco.MjSpec()
+        spec.modelname = "craft"
+        _configure(spec, settings)
+        floor = _add_environment(spec, assembly, settings)
 
     scale = settings.metres_per_mm
     common = {
@@ -396,25 +443,26 @@ def build_model(
         parts = [assembly.part(name) for name in group]
         center_mm = group_center_mm(parts)
         body_name = f"body:{group[0]}"
-        body = spec.worldbody.add_body(name=body_name, pos=(center_mm * scale).tolist())
-        body.add_freejoint()
+        with _mujoco_step("MuJoCo building the model spec", *group):
+            body = spec.worldbody.add_body(name=body_name, pos=(center_mm * scale).tolist())
+            body.add_freejoint()
         group_bodies[body_name] = body
         for part in parts:
             bodies[part.name] = body
             body_of_part[part.name] = body_name
             rgba = [*_PALETTE[index[part.name] % len(_PALETTE)], 1.0]
-            geoms[part.name] = _add_part(spec, body, part, center_mm, settings, rgba, common)
+            with _mujoco_step("MuJoCo building the model spec", part.name):
+                geoms[part.name] = _add_part(spec, body, part, center_mm, settings, rgba, common)
 
     parts_handle = SpecParts(assembly, settings, bodies, geoms, group_bodies, floor)
     if customize is not None:
-        customize(spec, parts_handle)
-    try:
+        customize(spec, parts_handle)  # the function test's hook: its errors are its own
+    with _mujoco_step("MuJoCo compiling the craft model"):  # compile errors are ValueErrors
         model = spec.compile()
-    except ValueError as error:  # MuJoCo reports compile errors as ValueError
-        raise CraftModelError(f"MuJoCo could not compile the craft model: {error}") from error
-    part_geoms = {
-        name: [int(model.geom(geom.name).id) for geom in handles] for name, handles in geoms.items()
-    }
+        part_geoms = {
+            name: [int(model.geom(geom.name).id) for geom in handles]
+            for name, handles in geoms.items()
+        }
     return CraftModel(
         assembly=assembly,
         settings=settings,
@@ -443,7 +491,7 @@ def _add_part(
     if part.holes:
         pieces = _convex_pieces(part, settings.hole_segments)
         relative = [(piece - body_center_mm) * scale for piece in pieces]
-        volumes = [_hull_volume(piece) for piece in relative]
+        volumes = [_hull_volume(piece, part.name) for piece in relative]
         total = sum(volumes)
         handles = []
         for k, (vertices, volume) in enumerate(zip(relative, volumes, strict=True)):

@@ -2,9 +2,11 @@
 
 The OpenGL backend is chosen here, when rendering, and nowhere else (``physics.gl``): unless the
 user set ``MUJOCO_GL``, ``egl`` when ``libEGL`` loads, else ``osmesa`` when ``libOSMesa`` loads.
-Any failure to render becomes a ``RenderError`` that names the backend tried and the Debian
-packages to install. Rendering never crashes the interpreter and importing this module does not
-import mujoco.
+Loading the backend or creating the OpenGL context fails with a ``RenderError`` that names the
+backend tried and the Debian packages to install (a setup problem: CLI exit 2). A frame that
+fails to render once the context exists is ``RenderInternalError``, both a ``RenderError`` and an
+``InternalError`` (prompt2craft's or the driver's failure, not the setup's: CLI exit 70).
+Rendering never crashes the interpreter and importing this module does not import mujoco.
 """
 
 from __future__ import annotations
@@ -15,7 +17,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from prompt2craft.assembly import Assembly
-from prompt2craft.errors import ConfigurationError, Prompt2CraftError
+from prompt2craft.errors import (
+    ConfigurationError,
+    InternalError,
+    Prompt2CraftError,
+    internal_error,
+)
 from prompt2craft.physics.gl import PACKAGES, configure_gl, describe_backend, mujoco_for_rendering
 
 if TYPE_CHECKING:
@@ -28,6 +35,7 @@ __all__ = [
     "MAX_RENDER_SIDE_PX",
     "PACKAGES",
     "RenderError",
+    "RenderInternalError",
     "check_png_target",
     "check_render_size",
     "configure_gl",
@@ -45,6 +53,11 @@ pixels (measured: 2048 x 2048 peaks near 0.55 GB, 4096 x 4096 near 1.4 GB, 8192 
 
 class RenderError(Prompt2CraftError, RuntimeError):
     """No OpenGL backend could render offscreen (the message says what was tried and the fix)."""
+
+
+class RenderInternalError(RenderError, InternalError):
+    """The OpenGL context was created but drawing a frame failed: not a setup problem that a
+    package fixes, so an ``InternalError`` too (``component`` names the backend)."""
 
 
 def _render_error(what: str, error: BaseException) -> RenderError:
@@ -180,7 +193,13 @@ def render_png(
         renderer.update_scene(data, camera=camera_id)
         pixels = renderer.render()
     except Exception as error:
-        raise _render_error("rendering a frame", error) from error
+        found = internal_error(
+            f"MuJoCo rendering a frame with {describe_backend()}",
+            error,
+            library="mujoco",
+            outcome="nothing was rendered",
+        )
+        raise RenderInternalError(str(found), component=found.component) from error
     finally:
         renderer.close()
     buffer = io.BytesIO()

@@ -119,12 +119,17 @@ def run_function_test(
 
     Returns:
         The ``FunctionResult``; a craft that fails is a result with ``ok`` False, never an
-        exception.
+        exception. ``physics.model_error`` only for the hole layouts
+        ``physics.decompose.decomposable`` documents as unsupported (and an assembly without
+        parts).
 
     Raises:
         TypeError: ``assembly`` is not an ``Assembly`` (e.g. a ``CraftPlan``: place it first).
         UnknownComponentError: no test of that name.
         ConfigurationError: a bad spec, or a test that returns something other than an outcome.
+        InternalError: building the model failed in prompt2craft (decomposition, manifold3d,
+            MuJoCo's spec or compile): not the craft's failure, so no result. A function test's
+            own exceptions (a user's hook) propagate unchanged.
     """
     if not isinstance(assembly, Assembly):
         hint = (
@@ -142,7 +147,7 @@ def run_function_test(
     start = time.perf_counter()
     try:
         craft = build_model(assembly, settings, customize=runner.customize)
-    except CraftModelError as error:  # e.g. holes the convex decomposition does not support
+    except CraftModelError as error:  # only the documented rules: decomposable()'s reasons
         failure = Failure(
             code="physics.model_error",
             message=(

@@ -101,6 +101,12 @@ class Judge:
         Args:
             answer: What the LLM said (untrusted), or a plan.
             seed: Seed of the physics function test's random state.
+
+        Raises:
+            InternalError: a component of prompt2craft failed while judging (the geometry
+                kernel, coal, the convex decomposition, MuJoCo's model build): the answer was
+                not judged, so there is no verdict and nothing to tell the LLM. A user's
+                validator or function test raises its own exceptions unchanged.
         """
         from prompt2craft.plan.parse import parse_plan
         from prompt2craft.position.stage import check_position
@@ -300,6 +306,8 @@ def judge(
     Raises:
         UnknownComponentError, ConfigurationError: a component or setting named by the caller
             does not exist or is malformed (never for problems in the answer).
+        InternalError: prompt2craft itself failed while judging (kernel, coal, decomposition,
+            MuJoCo): no verdict, since none was reached; see ``Judge.__call__``.
 
     Example:
         >>> verdict = judge(open("answer.md").read(), function="hit")  # doctest: +SKIP

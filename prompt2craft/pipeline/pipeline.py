@@ -47,6 +47,7 @@ OPTIONS = (
     "cache",
     "max_image_side_px",
     "function_versions",
+    "kernel",
 )
 """The keyword options of ``Pipeline`` (and the keys of its config)."""
 
@@ -87,6 +88,9 @@ class Pipeline:
         cache: A folder for ``CachedBackend`` (answers on disk, keyed on the whole request);
             None for no cache.
         max_image_side_px: Longest image side sent to the LLM (pixels; default 1024).
+        kernel: The geometry kernel that meshes holed parts for the position checks (a
+            ``geometry_kernels`` name, spec or object); None for ``manifold`` (then the config
+            has no ``kernel`` key).
 
     Example:
         >>> pipe = Pipeline("openai/o4-mini-2025-04-16", strategy="resample")  # doctest: +SKIP
@@ -112,6 +116,7 @@ class Pipeline:
         cache: str | os.PathLike[str] | None = None,
         max_image_side_px: int | None = None,
         function_versions: dict[str, str] | None = None,
+        kernel: Any = None,
     ) -> None:
         from prompt2craft.llm import get_backend
         from prompt2craft.physics.settings import PhysicsSettings
@@ -136,6 +141,7 @@ class Pipeline:
             "cache": cache,
             "max_image_side_px": max_image_side_px,
             "function_versions": function_versions,
+            "kernel": kernel,
         }
         self.samples = _positive(samples, "samples")
         if select not in ("first", "best"):
@@ -164,6 +170,7 @@ class Pipeline:
         self.physics = settings_of(PhysicsSettings, physics, "physics")
         self.limits = settings_of(FailureLimits, limits, "limits")
         self.placement = settings_of(PlacementSettings, placement, "placement")
+        self.kernel = _kernel(kernel)
         self.strategy = strategies.build(parse_strategy(strategy))
         if not callable(getattr(self.strategy, "next_prompt", None)):
             raise ConfigurationError(
@@ -239,6 +246,8 @@ class Pipeline:
                 config[name] = dataclasses.asdict(value)
         if self.cache_path is not None:
             config["cache"] = str(self.cache_path)
+        if self.kernel is not None:
+            config["kernel"] = to_config(self.kernel)
         return config
 
     def save_config(self, path: str | os.PathLike[str]) -> Path:
@@ -285,6 +294,7 @@ class Pipeline:
             physics=self.physics,
             limits=self.limits,
             placement=self.placement,
+            **({} if self.kernel is None else {"kernel": self.kernel}),
         )
 
     def judge(
@@ -333,6 +343,9 @@ class Pipeline:
         Raises:
             LLMError: the provider failed (authentication, unreachable, retries exhausted).
             ImageError: the image cannot be used.
+            InternalError: judging an answer (or a repair search) failed inside prompt2craft
+                (kernel, coal, decomposition, MuJoCo): the run stops there; that attempt is not
+                recorded as a failure and nothing about it is sent to the LLM.
         """
         from prompt2craft.category import get_category
         from prompt2craft.prompt import build_prompt
@@ -509,6 +522,15 @@ def _function_versions(value: Any) -> dict[str, str]:
             f'{{"hit": "hit.v2", "support": "support.v2"}}; got {value!r}'
         )
     return {function: function_tests.entry(name).name for function, name in value.items()}
+
+
+def _kernel(value: Any) -> Any:
+    """The geometry kernel built once (so a later registration changes nothing), or None."""
+    if value is None:
+        return None
+    from prompt2craft.registry import geometry_kernels
+
+    return geometry_kernels.build(value)
 
 
 def _positive(value: Any, name: str) -> int:

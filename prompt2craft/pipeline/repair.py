@@ -131,6 +131,12 @@ def repair(
     to the CENTER of its face; a joint toggled between FIXED and NON_FIXED where the failure
     points at it; a part dropped that is not an ``exec_function`` part and whose removal keeps
     the plan connected.
+
+    Raises:
+        ConfigurationError: a bad budget, ``max_edits`` or ``max_candidates``.
+        InternalError: judging the original or a candidate failed inside prompt2craft (kernel,
+            coal, decomposition, MuJoCo): the search ends by raising it, since a candidate that
+            could not be judged is neither a pass nor a failure.
     """
     if not isinstance(budget_s, int | float) or not 0 < budget_s < float("inf"):
         raise ConfigurationError(

@@ -77,7 +77,7 @@ class ClearanceCheck(Validator):
         notes = [_sentence(gap, a, b, self.min_gap_mm) for gap, a, b in close[:MAX_LISTED]]
         if len(close) > MAX_LISTED:
             notes.append(f"{len(close) - MAX_LISTED} more close pair(s) not listed")
-        warnings = list(shapes.warnings)
+        warnings: list[str] = []
         if not self.fail:
             return StageReport(
                 stage="position",

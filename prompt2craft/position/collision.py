@@ -25,6 +25,9 @@ Every pair of parts is decided, in assembly order:
    mm), so step 3 is run both ways (each holed part against the other's primitive, an upper
    bound of the true overlap) and, if both still penetrate, the kernel's intersection volume
    decides; the reported depth is the smaller of the two step-3 depths.
+
+A coal query or a kernel call that raises is an ``InternalError`` (prompt2craft's failure, not
+the plan's): the check never skips a pair it could not decide.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ from prompt2craft.position.shapes import (
     direction_word,
     identity,
     inside_solid,
+    internal_errors,
     tolerance_option,
     unit_vector,
 )
@@ -104,10 +108,11 @@ def collide_primitives(
     request.enable_contact = True
     request.num_max_contacts = 1
     result = coal.CollisionResult()
-    coal.collide(
-        first.primitive, first.primitive_transform, second.primitive, second.primitive_transform,
-        request, result,
-    )  # fmt: skip
+    with internal_errors("coal colliding two primitives", first.part.name, second.part.name):
+        coal.collide(
+            first.primitive, first.primitive_transform, second.primitive,
+            second.primitive_transform, request, result,
+        )  # fmt: skip
     if not result.isCollision() or result.numContacts() == 0:
         return None
     contact = result.getContact(0)
@@ -136,9 +141,11 @@ def collide_mesh(
     request.enable_contact = True
     request.num_max_contacts = max(1, holed.triangles)
     result = coal.CollisionResult()
-    coal.collide(
-        holed.mesh_model, identity(), solid.primitive, solid.primitive_transform, request, result
-    )
+    with internal_errors("coal colliding a holed mesh", holed.part.name, solid.part.name):
+        coal.collide(
+            holed.mesh_model, identity(), solid.primitive, solid.primitive_transform, request,
+            result,
+        )  # fmt: skip
     deepest = None
     for index in range(result.numContacts()):
         contact = result.getContact(index)
@@ -176,7 +183,7 @@ def penetration(
     other = collide_mesh(second, first, tolerance_mm, hit.flipped())
     if other is None:
         return None
-    volume = float(shapes.kernel.intersection_volume(first.part, second.part))
+    volume = shapes.intersection_volume(first.part, second.part)
     if volume <= max(tolerance_mm**3, NOISE_VOLUME_MM3):
         return None
     best = one if one.depth_mm <= other.depth_mm else other.flipped()
@@ -262,24 +269,21 @@ def candidate_pairs(parts: Sequence[PosedPart], tolerance_mm: float) -> list[tup
 def check_assembly(
     assembly: Assembly, tolerance_mm: float, kernel: Any = "manifold"
 ) -> StageReport:
-    """The collision report of an assembly (what ``CollisionCheck.check`` returns)."""
+    """The collision report of an assembly (what ``CollisionCheck.check`` returns).
+
+    Raises:
+        InternalError: a pair could not be decided (the kernel or coal failed, or a part's
+            numbers are unusable): never a warning that skips the pair, never a failure.
+    """
     shapes = PartShapes(assembly, kernel)
     parts = list(assembly.parts)
     failures: list[Failure] = []
-    warnings: list[str] = []
     tested = 0
     max_depth = 0.0
     for i, j in candidate_pairs(parts, tolerance_mm):
         first, second = parts[i], parts[j]
         tested += 1
-        try:
-            found = penetration(shapes.get(first), shapes.get(second), tolerance_mm, shapes)
-        except Exception as error:  # never fail the check on one pair's geometry
-            warnings.append(
-                f"collision.v1: parts '{first.name}' and '{second.name}' could not be "
-                f"checked ({type(error).__name__}: {error})"
-            )
-            continue
+        found = penetration(shapes.get(first), shapes.get(second), tolerance_mm, shapes)
         if found is not None:
             max_depth = max(max_depth, found.depth_mm)
             failures.append(_failure(assembly, first, second, found))
@@ -293,7 +297,6 @@ def check_assembly(
     return StageReport(
         stage="position",
         failures=tuple(failures),
-        warnings=tuple(shapes.warnings + warnings),
         measurements=measurements,
     )
 

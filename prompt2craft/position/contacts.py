@@ -4,6 +4,7 @@ Surface connections: the two real shapes (holes cut) are at most ``tolerance_mm`
 0.05 mm, option ``{"type": "contacts", "tolerance_mm": ...}``), measured with ``coal.distance``; two
 cuboids must also meet on a face, not only along an edge or at a corner. Inserted connections:
 the inserted part lies in its hole, on the hole's axis and reaching into it along the axis.
+A coal query or a kernel call that raises is an ``InternalError``, never a skipped contact.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from prompt2craft.position.shapes import (
     PartShapes,
     aabb_overlap,
     inside_solid,
+    internal_errors,
     tolerance_option,
     unit_vector,
 )
@@ -44,7 +46,10 @@ def distance(
     geometry_b, transform_b = second.geometry
     request = coal.DistanceRequest()
     result = coal.DistanceResult()
-    gap = float(coal.distance(geometry_a, transform_a, geometry_b, transform_b, request, result))
+    with internal_errors("coal measuring a distance", first.part.name, second.part.name):
+        gap = float(
+            coal.distance(geometry_a, transform_a, geometry_b, transform_b, request, result)
+        )
     direction = unit_vector(result.normal)
     if gap <= 0 or not (first.holed or second.holed):
         return max(gap, 0.0), direction
@@ -55,7 +60,7 @@ def distance(
         return 0.0, direction
     if first.holed and second.holed:
         overlap = min(aabb_overlap(first.part, second.part))
-        if overlap > 0 and shapes.kernel.intersection_volume(first.part, second.part) > 0:
+        if overlap > 0 and shapes.intersection_volume(first.part, second.part) > 0:
             return 0.0, direction
     return gap, direction
 
@@ -90,7 +95,12 @@ class ContactsCheck(Validator):
 def check_contacts(
     assembly: Assembly, tolerance_mm: float, kernel: Any = "manifold"
 ) -> StageReport:
-    """The contacts report of an assembly (what ``ContactsCheck.check`` returns)."""
+    """The contacts report of an assembly (what ``ContactsCheck.check`` returns).
+
+    Raises:
+        InternalError: a contact could not be measured (the kernel or coal failed): never a
+            warning that skips it, never a failure.
+    """
     shapes = PartShapes(assembly, kernel)
     parts = {part.name: part for part in assembly.parts}
     failures: list[Failure] = []
@@ -107,19 +117,13 @@ def check_contacts(
             missing = connection.part if part is None else connection.to_part
             warnings.append(f"contacts.v1: {where} names no part of the assembly ('{missing}')")
             continue
-        try:
-            if connection.contact_type is ContactType.INSERTED:
-                counts["inserted"] += 1
-                failure = _insertion(part, other, connection, where, tolerance_mm)
-            else:
-                counts["surface"] += 1
-                gap, failure = _surface(part, other, connection, where, tolerance_mm, shapes)
-                max_gap = max(max_gap, gap)
-        except Exception as error:  # never fail the check on one pair's geometry
-            warnings.append(
-                f"contacts.v1: {where} could not be checked ({type(error).__name__}: {error})"
-            )
-            continue
+        if connection.contact_type is ContactType.INSERTED:
+            counts["inserted"] += 1
+            failure = _insertion(part, other, connection, where, tolerance_mm)
+        else:
+            counts["surface"] += 1
+            gap, failure = _surface(part, other, connection, where, tolerance_mm, shapes)
+            max_gap = max(max_gap, gap)
         if failure is not None:
             failures.append(failure)
     measurements = {
@@ -131,7 +135,7 @@ def check_contacts(
     return StageReport(
         stage="position",
         failures=tuple(failures),
-        warnings=tuple(shapes.warnings + warnings),
+        warnings=tuple(warnings),
         measurements=measurements,
     )
 

@@ -6,17 +6,23 @@ holed part is a ``BVHModelOBBRSS`` of the kernel's watertight mesh (holes cut, v
 world coordinates, so its transform is the identity). ``PartShapes`` builds each part's geometry
 once per check: create one per ``check`` call, never keep it between assemblies.
 
+A kernel or coal call that raises is prompt2craft's failure, never the plan's: it is raised as
+``InternalError`` (naming the kernel or coal, the part(s), the original exception and the
+library's version), never turned into a warning or a failure (``internal_errors`` below).
+
 coal is imported inside the functions: importing this module stays light.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from prompt2craft.assembly import Assembly, PosedPart
+from prompt2craft.errors import InternalError, internal_error
 
 if TYPE_CHECKING:
     import coal
@@ -134,9 +140,6 @@ class PartShapes:
         assembly: The posed assembly.
         kernel: The geometry kernel (registered name or object) meshing holed parts; resolved
             only when a holed part is first needed.
-
-    Attributes:
-        warnings: Parts that could not be meshed (they fall back to their solid primitive).
     """
 
     def __init__(self, assembly: Assembly, kernel: Any = "manifold") -> None:
@@ -144,7 +147,6 @@ class PartShapes:
         self._kernel_spec = kernel
         self._kernel: Any = None
         self._shapes: dict[int, PartShape] = {}
-        self.warnings: list[str] = []
 
     @property
     def kernel(self) -> Any:
@@ -159,25 +161,95 @@ class PartShapes:
         """The part's geometry (built once per ``PartShapes``).
 
         Raises:
-            ValueError: the part's extents or centre are not usable numbers.
+            InternalError: the part's extents or centre are not usable numbers (no plan gives
+                them: the assembly's producer is wrong), or the kernel or coal failed to make
+                its geometry. Never a fallback to the solid without holes: that would judge
+                another craft.
         """
         key = id(part)
         shape = self._shapes.get(key)
         if shape is None:
-            geometry, transform = primitive(part)
+            try:
+                geometry, transform = primitive(part)
+            except Exception as error:  # ValueError: NaN or <= 0 sizes; or coal itself failed
+                raise internal_error(
+                    "the coal shape of a posed part", error, parts=[part.name], library="coal"
+                ) from error
             shape = PartShape(part, geometry, transform)
             if part.holes:
+                kernel = self.kernel  # a bad kernel name or spec is the caller's: not wrapped
                 try:
-                    vertices, faces = part_arrays(self.kernel, part)
+                    vertices, faces = part_arrays(kernel, part)
+                except Exception as error:  # the kernel is ours (or a plugin): never the plan's
+                    raise internal_error(
+                        f"geometry kernel {kernel_label(kernel)} meshing a holed part",
+                        error,
+                        parts=[part.name],
+                        library=kernel_library(kernel),
+                    ) from error
+                with internal_errors("coal building the BVH mesh of a holed part", part.name):
                     shape.mesh_model = mesh_model(vertices, faces)
-                    shape.triangles = len(faces)
-                except Exception as error:  # never fail a check on one part's meshing
-                    self.warnings.append(
-                        f"part '{part.name}': its holes could not be meshed "
-                        f"({type(error).__name__}: {error}); checked as a solid without holes"
-                    )
+                shape.triangles = len(faces)
             self._shapes[key] = shape
         return shape
+
+    def intersection_volume(self, first: PosedPart, second: PosedPart) -> float:
+        """The kernel's volume (mm³) shared by two parts, holes cut.
+
+        Raises:
+            InternalError: the kernel failed (or gave no finite number).
+        """
+        kernel = self.kernel
+        try:
+            volume = float(kernel.intersection_volume(first, second))
+            if not math.isfinite(volume):
+                raise ValueError(f"the intersection volume is {volume!r} mm³")
+        except Exception as error:
+            raise internal_error(
+                f"geometry kernel {kernel_label(kernel)} computing an intersection volume",
+                error,
+                parts=[first.name, second.name],
+                library=kernel_library(kernel),
+            ) from error
+        return volume
+
+
+@contextlib.contextmanager
+def internal_errors(component: str, *parts: str, library: str = "coal") -> Iterator[None]:
+    """Raise whatever the block raises (but an ``InternalError``) as an ``InternalError`` of
+    ``component`` on ``parts``: a coal query that fails judges nothing."""
+    try:
+        yield
+    except InternalError:
+        raise
+    except Exception as error:
+        raise internal_error(component, error, parts=parts, library=library) from error
+
+
+def kernel_label(kernel: Any) -> str:
+    """A kernel's name for messages: its registered spec's type, else its ``name``."""
+    from prompt2craft.registry import SPEC_ATTRIBUTE
+
+    spec = getattr(kernel, SPEC_ATTRIBUTE, None)
+    name = spec.get("type") if isinstance(spec, dict) else None
+    return repr(name or getattr(kernel, "name", None) or type(kernel).__name__)
+
+
+def kernel_library(kernel: Any) -> str | None:
+    """The distribution a kernel's geometry comes from (for the version in an error): its
+    ``library`` attribute, ``manifold3d`` for the manifold kernel and its subclasses, else
+    the distribution that holds its class's module (None when unknown)."""
+    library = getattr(kernel, "library", None)
+    if isinstance(library, str):
+        return library
+    for kind in type(kernel).__mro__:
+        if kind.__module__ == "prompt2craft.geometry.manifold_kernel":
+            return "manifold3d"
+    from importlib import metadata
+
+    top = type(kernel).__module__.partition(".")[0]
+    found = metadata.packages_distributions().get(top)
+    return found[0] if found else None
 
 
 def part_arrays(kernel: Any, part: PosedPart) -> tuple[Any, Any]:
