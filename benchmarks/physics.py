@@ -24,6 +24,10 @@ step). Now: the separation check stops at the first geom pair within the limit (
 pair that cleared it last time) and finds the touching pairs with numpy; the rest is computed
 once in ``Simulation.__post_init__``. Verdicts and measurements are unchanged.
 
+Then the stricter v2 tests (``hit.v2``, ``support.v2``, ``rolling.v2``) on each template: the
+median wall time of a run (model building included), target < 1 s (``tests/test_judges_v2.py``
+bounds their simulated time and steps instead).
+
 Run: python benchmarks/physics.py [--repeat N]
 """
 
@@ -173,6 +177,27 @@ def main() -> None:
         f"targets: run < 0.5 s without interlocked free parts, < 1 s with; overhead (loop / "
         f"replay) <= 1.5: worst {worst:.2f}, {status}"
     )
+    v2_runs(args.repeat)
+
+
+def v2_runs(repeat: int) -> None:
+    """Median wall time of each template's v2 function test (target < 1 s)."""
+    print(f"\n{'template':<11} {'test':<11} {'steps':>5} {'run':>6}  verdict")
+    slowest = 0.0
+    for name in p2c.categories.names():
+        category = p2c.get_category(name)
+        assembly = p2c.place(category.template).assembly
+        test = f"{category.function}.v2"
+        results = [run_function_test(test, assembly) for _ in range(repeat)]
+        run = statistics.median(result.wall_s for result in results)
+        slowest = max(slowest, run)
+        result = results[-1]
+        print(
+            f"{name:<11} {test:<11} {result.measurements['steps']:>5} {run:>6.3f}  "
+            f"{'pass' if result.ok else result.report.codes}"
+        )
+    status = "ok" if slowest < 1 else "MISSED"
+    print(f"target: each v2 run < 1 s: slowest {slowest:.3f} s, {status}")
 
 
 if __name__ == "__main__":

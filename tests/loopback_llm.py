@@ -19,6 +19,10 @@ from typing import Any
 
 import pytest
 
+HOLD_LIMIT_S = 60.0
+"""The longest an answer held by ``Reply.hold_until_in_flight`` waits (s): only a hang guard, so
+a client that never sends the requests awaited fails its test instead of hanging the suite."""
+
 
 class _Server(ThreadingHTTPServer):
     """A threaded HTTP server with a listen backlog for many concurrent clients (the default of
@@ -36,7 +40,11 @@ class Reply:
         finish_reason: The choice's ``finish_reason`` (None sends null).
         status: HTTP status code; anything but 200 sends an OpenAI-style error body.
         retry_after: Value of a ``Retry-After`` header (s), or None for no header.
-        delay_s: Wait before answering (s), e.g. longer than the client's timeout.
+        delay_s: Wait before answering (s), e.g. longer than the client's timeout; ``reset()``
+            (between tests) and ``stop()`` cut it short.
+        hold_until_in_flight: Hold the answer until this many requests have been in flight at
+            once (since the last ``reset()``): a barrier, so which requests overlap is fixed by
+            the test, not by the machine's speed; at most ``HOLD_LIMIT_S``; 0 answers at once.
         usage: The ``usage`` object (default: 11 prompt, 7 completion, 18 total tokens).
         error_message: The error body's message for a non-200 status.
         model: The ``model`` the answer names.
@@ -48,6 +56,7 @@ class Reply:
     status: int = 200
     retry_after: float | None = None
     delay_s: float = 0.0
+    hold_until_in_flight: int = 0
     usage: dict[str, Any] | None = None
     error_message: str = "scripted error"
     model: str = "loopback-model"
@@ -87,6 +96,9 @@ class LoopbackLLM:
         responder: Answers a request from its content (e.g. a reply that depends only on the
             messages, the same in every run), or None.
         requests: Every request received, in order of arrival.
+        in_flight: Requests received and not yet answered (counted from the request's arrival
+            until its answer starts to be sent).
+        max_in_flight: The most requests in flight at once since the last ``reset()``.
     """
 
     def __init__(self) -> None:
@@ -95,7 +107,10 @@ class LoopbackLLM:
         self.requests: list[Received] = []
         self._script: deque[Reply] = deque()
         self._lock = threading.Lock()
-        self._stopping = threading.Event()
+        self._changed = threading.Condition(self._lock)  # notified when in_flight changes
+        self._release = threading.Event()  # set to cut short the waits of the current test
+        self.in_flight = 0
+        self.max_in_flight = 0
         self._server = _Server(("127.0.0.1", 0), _make_handler(self))
         self._server.daemon_threads = True
         self.port = self._server.server_address[1]
@@ -111,7 +126,9 @@ class LoopbackLLM:
 
     def stop(self) -> None:
         """Stop serving, cut short any delayed answer and close the socket."""
-        self._stopping.set()
+        with self._lock:
+            self._release.set()
+            self._changed.notify_all()
         self._server.shutdown()
         self._server.server_close()
         self._thread.join(timeout=5)
@@ -122,28 +139,51 @@ class LoopbackLLM:
             self._script.extend(replies)
 
     def reset(self) -> None:
-        """Forget the script, the recorded requests and the default reply."""
+        """Forget the script, the recorded requests, the counts in flight and the default reply;
+        answers still delayed or held (a test's client gave up on them) are sent at once."""
         with self._lock:
             self._script.clear()
             self.requests.clear()
             self.default = Reply()
             self.responder = None
+            self._release.set()  # the waiting handlers answer now, into closed connections
+            self._release = threading.Event()
+            self.in_flight = 0
+            self.max_in_flight = 0
+            self._changed.notify_all()
 
     @property
     def count(self) -> int:
         """How many requests arrived."""
         return len(self.requests)
 
-    def _next(self, received: Received) -> Reply:
+    def _next(self, received: Received) -> tuple[Reply, threading.Event]:
+        """The reply to ``received`` (now in flight) and the event that cuts its waits short."""
         with self._lock:
             self.requests.append(received)
+            self.in_flight += 1
+            self.max_in_flight = max(self.max_in_flight, self.in_flight)
+            self._changed.notify_all()
+            release = self._release
             if self._script:
-                return self._script.popleft()
+                return self._script.popleft(), release
             responder = self.responder
-        return responder(received) if responder is not None else self.default
+        return (responder(received) if responder is not None else self.default), release
 
-    def _wait(self, seconds: float) -> None:
-        self._stopping.wait(seconds)
+    def _hold(self, count: int, release: threading.Event) -> None:
+        """Wait until ``count`` requests have been in flight at once (or the test ended, or
+        HOLD_LIMIT_S): every request held for the same count goes once the last one came."""
+        with self._changed:
+            self._changed.wait_for(
+                lambda: self.max_in_flight >= count or release.is_set(), timeout=HOLD_LIMIT_S
+            )
+
+    def _answered(self, release: threading.Event) -> None:
+        """A request stops being in flight (unless ``reset()`` already forgot it)."""
+        with self._lock:
+            if not release.is_set():
+                self.in_flight -= 1
+                self._changed.notify_all()
 
 
 def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
@@ -167,9 +207,14 @@ def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
                 body=body,
                 time=time.perf_counter(),
             )
-            reply = server._next(received)
-            if reply.delay_s > 0:
-                server._wait(reply.delay_s)
+            reply, release = server._next(received)
+            try:
+                if reply.hold_until_in_flight > 0:
+                    server._hold(reply.hold_until_in_flight, release)
+                if reply.delay_s > 0:
+                    release.wait(reply.delay_s)
+            finally:
+                server._answered(release)  # before the answer: the next request may follow it
             headers = dict(reply.headers)
             if reply.retry_after is not None:
                 headers["Retry-After"] = f"{reply.retry_after:g}"

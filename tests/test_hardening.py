@@ -16,7 +16,7 @@ import signal
 import struct
 import subprocess
 import sys
-import time
+import types
 import zlib
 from pathlib import Path
 
@@ -154,10 +154,8 @@ def test_every_input_refuses_special_files_without_blocking(
     for name, args in _input_commands(path, plan, tmp_path).items():
         if kind == "folder" and name == "generate --responses":
             continue  # a folder of answers is what --responses reads
-        start = time.perf_counter()
-        code, _, err = run(capsys, *args)
+        code, _, err = run(capsys, *args)  # its 60 s alarm turns a block into a failure
         assert_usage(code, err, str(path))
-        assert time.perf_counter() - start < 10, name
         if kind in ("fifo", "devzero"):
             assert "FIFO" in err or "device" in err, (name, err)
     assert not (tmp_path / "g").exists()
@@ -241,13 +239,30 @@ def test_read_bounded_never_blocks_and_names_what_it_refuses(
 # ------------------------------------------------------------------------- 2. scene files
 
 
-def _scene_error(text: str, fmt: str = "toml") -> str:
-    from prompt2craft.scene import parse_scene
+class Reached(BaseException):
+    """Raised by work a test says must not happen (a BaseException: no ``except Exception`` in
+    the code under test turns it into an ordinary error)."""
 
-    start = time.perf_counter()
-    with pytest.raises(SceneError) as info:
-        parse_scene(text, source="my.scene", fmt=fmt)  # type: ignore[arg-type]
-    assert time.perf_counter() - start < 2
+
+def _scene_error(text: str, fmt: str = "toml", *, unparsed: bool = False) -> str:
+    """The message of the ``SceneError`` of ``text``. ``unparsed``: refused by the cheap scan
+    before any parser sees the text (the recursive parsers took 22 s and 6 GB on such text;
+    ``benchmarks/parse_plan.py`` times the refusals)."""
+    from prompt2craft import scene
+
+    def parser(text: str) -> object:
+        raise Reached("the text reached the JSON/TOML parser")
+
+    decode_error = scene.tomllib.TOMLDecodeError
+    parsers = {
+        "json": types.SimpleNamespace(loads=parser),
+        "tomllib": types.SimpleNamespace(loads=parser, TOMLDecodeError=decode_error),
+    }
+    with pytest.MonkeyPatch.context() as patch:
+        for name, replacement in parsers.items() if unparsed else ():
+            patch.setattr(scene, name, replacement)
+        with pytest.raises(SceneError) as info:
+            scene.parse_scene(text, source="my.scene", fmt=fmt)  # type: ignore[arg-type]
     message = str(info.value)
     assert message.startswith("my.scene")
     return message
@@ -263,7 +278,7 @@ def _scene_error(text: str, fmt: str = "toml") -> str:
     ],
 )
 def test_deeply_nested_scenes_are_refused_before_parsing(text: str, fmt: str) -> None:
-    message = _scene_error(text, fmt)
+    message = _scene_error(text, fmt, unparsed=True)
     assert "nested more than 32 levels" in message and "line 1" in message
 
 
@@ -271,7 +286,7 @@ def test_a_long_dotted_toml_key_is_refused_at_once() -> None:
     """80 KB of ``a.a.a...`` took 22 s and 6 GB in tomllib."""
     key = ".".join(["a"] * 40_000)
     for text in (f"{key} = 1\n", f'name = "x"\n[{key}]\n'):
-        message = _scene_error(text)
+        message = _scene_error(text, unparsed=True)
         assert "dotted key" in message and "line" in message
 
 
@@ -356,13 +371,21 @@ def test_cli_scene_errors_have_no_traceback(
 
 
 @pytest.mark.parametrize(("width", "height"), [(1, 100_000_000), (30_000_000, 3), (40_000, 1)])
-def test_extreme_aspect_ratios_are_refused_from_the_header(width: int, height: int) -> None:
+def test_extreme_aspect_ratios_are_refused_from_the_header(
+    monkeypatch: pytest.MonkeyPatch, width: int, height: int
+) -> None:
+    from PIL import Image, ImageFile
+
     from prompt2craft.image import MAX_SIDE_PX, encode_image
 
-    start = time.perf_counter()
+    def decoded(*args: object, **kwargs: object) -> None:
+        raise Reached("the pixels were decoded or resized")
+
+    monkeypatch.setattr(ImageFile.ImageFile, "load", decoded)  # what decodes a PNG's pixels
+    for method in ("load", "resize", "thumbnail", "reduce", "convert"):
+        monkeypatch.setattr(Image.Image, method, decoded)  # refused before any of these
     with pytest.raises(ImageError) as info:
         encode_image(png_header(width, height))
-    assert time.perf_counter() - start < 1
     message = str(info.value)
     assert f"{width} x {height} pixels" in message and f"{MAX_SIDE_PX:,}-pixel limit" in message
 

@@ -62,7 +62,8 @@ def test_every_template_passes_its_own_v2_test(name: str) -> None:
     result = judged(category.template_json(), f"{category.function}.v2")
     assert result.ok, result.report
     assert result.test == f"{category.function}.v2"
-    assert result.wall_s < 1.0
+    # bounded work, not time (benchmarks/physics.py times it): at most 3 simulated s, 1,500 steps
+    assert result.simulated_s <= 3.0 + 1e-9 and result.report.measurements["steps"] <= 1500
 
 
 # ---------------------------------------------------------------- hit.v2

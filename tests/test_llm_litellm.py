@@ -279,17 +279,17 @@ def test_finish_reasons_map_into_the_contract() -> None:
 def test_acomplete_runs_calls_concurrently(loopback_llm: LoopbackLLM) -> None:
     made = backend(loopback_llm)
 
-    async def run() -> tuple[float, list[str]]:
+    async def run() -> list[str]:
         await made.acomplete(request())  # warm-up: the async client is made on first use
-        loopback_llm.default = Reply(text="slow", delay_s=0.3)
-        start = time.perf_counter()
+        # each answer is held until all four requests are in flight at once
+        loopback_llm.default = Reply(text="held", hold_until_in_flight=4)
         answers = await asyncio.gather(*(made.acomplete(request()) for _ in range(4)))
-        return time.perf_counter() - start, [a.text for a in answers]
+        return [a.text for a in answers]
 
-    elapsed, texts = asyncio.run(run())
-    assert texts == ["slow"] * 4
-    assert elapsed < 1.0, f"4 calls of 0.3 s took {elapsed:.2f} s: not concurrent"
-    assert loopback_llm.count == 5
+    texts = asyncio.run(run())
+    assert texts == ["held"] * 4
+    assert loopback_llm.max_in_flight == 4, "the 4 calls were not in flight at once"
+    assert loopback_llm.count == 5 and loopback_llm.in_flight == 0
 
 
 # ----------------------------------------------------------------------------- retries
@@ -352,11 +352,12 @@ def test_429_beyond_max_retries_is_a_rate_limit_error(loopback_llm: LoopbackLLM)
 
 
 def test_a_timeout_is_retried_then_raised(loopback_llm: LoopbackLLM) -> None:
-    loopback_llm.default = Reply(delay_s=1.5)
-    start = time.perf_counter()
+    # answered after 30 s, 150 times timeout_s (reset() cuts it short after the test): the
+    # error and the count of tries say the client gave up at its timeout; a client that
+    # ignored it would get the answer, not a hang
+    loopback_llm.default = Reply(delay_s=30)
     with pytest.raises(LLMTimeoutError, match=r"timeout_s=0\.2 s, after 2 tries") as caught:
         backend(loopback_llm, timeout_s=0.2, max_retries=1).complete(request())
-    assert time.perf_counter() - start < 1.4
     assert "Raise timeout_s" in str(caught.value)
     assert loopback_llm.count == 2
 

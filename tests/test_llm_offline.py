@@ -260,7 +260,7 @@ def test_replay_refuses_a_fifo_without_blocking(tmp_path: Path) -> None:
 
         worker = threading.Thread(target=load, daemon=True)
         worker.start()
-        worker.join(timeout=5)
+        worker.join(timeout=60)  # a hang guard only: refusing the FIFO takes milliseconds
         if worker.is_alive():  # unblock the reader so that the test can end, then fail
             with open(fifo_path, "w") as writer:
                 writer.write("[]")

@@ -224,17 +224,45 @@ def test_max_reprompts_is_an_option_and_users_register_strategies() -> None:
 # ----------------------------------------------------------------------------------- best of N
 
 
-class Slow:
-    """Answers after ``delay_s``; sample ``good`` answers with the template, others broken."""
+HANG_S = 60.0
+"""The longest a held answer waits for what it is held for (s): only a hang guard, so a broken
+pipeline fails the test instead of hanging the suite; a working one never waits for it."""
 
-    def __init__(self, delay_s: float, good: int | None) -> None:
-        self.delay_s = delay_s
+
+class Held:
+    """An async backend whose answers are held until a condition on the requests in flight, so
+    which requests overlap is fixed by the test, not by the machine's speed. Sample ``good``'s
+    second answer is the hammer template, every other answer broken (format).
+
+    ``hold(request)`` says what an answer waits for (None: answer at once); ``started`` and
+    ``cancelled`` record ``(sample, attempt)`` of each request; ``max_in_flight`` is the most
+    requests in flight at once (incremented when a request starts, decremented when it ends).
+    """
+
+    def __init__(self, good: int | None, hold: Any = None) -> None:
         self.good = good
+        self.hold = hold or (lambda request: None)
         self.started: list[tuple[int, int]] = []
+        self.cancelled: list[tuple[int, int]] = []
+        self.in_flight = 0
+        self.max_in_flight = 0
 
     async def acomplete(self, request: LLMRequest) -> LLMResponse:
-        self.started.append((request.sample, request.attempt))
-        await asyncio.sleep(self.delay_s)
+        key = (request.sample, request.attempt)
+        self.started.append(key)
+        self.in_flight += 1
+        self.max_in_flight = max(self.max_in_flight, self.in_flight)
+        try:
+            until = self.hold(request)
+            deadline = time.monotonic() + HANG_S
+            while until is not None and not until() and time.monotonic() < deadline:
+                await asyncio.sleep(0.001)
+            await asyncio.sleep(0)  # every answer yields to the event loop once
+        except asyncio.CancelledError:
+            self.cancelled.append(key)
+            raise
+        finally:
+            self.in_flight -= 1
         good = request.sample == self.good and request.attempt == 1
         return LLMResponse(text=template("hammer") if good else broken_format())
 
@@ -243,22 +271,36 @@ class Slow:
 
 
 def test_best_of_n_runs_chains_concurrently_and_the_first_success_wins() -> None:
-    backend = Slow(0.2, good=2)
-    start = time.perf_counter()
+    def hold(request: LLMRequest) -> Any:
+        if request.attempt == 0:  # the four first requests are in flight at once
+            return lambda: sum(a == 0 for _, a in backend.started) == 4
+        if (request.sample, request.attempt) == (2, 1):  # the winner, once the others asked
+            return lambda: sum(a == 2 for _, a in backend.started) == 3  # for a third answer
+        if request.attempt == 2:
+            return lambda: False  # never answered: the winner must cancel them
+        return None
+
+    backend = Held(good=2, hold=hold)
     result = p2c.Pipeline(backend, strategy="resample", samples=4).run("hammer")
-    elapsed = time.perf_counter() - start
     assert result.ok and result.chosen == (2, 1)
-    assert elapsed < 0.2 * 3  # two rounds of 4 concurrent requests, then the rest cancelled
+    assert backend.max_in_flight == 4  # four chains at once
     assert {s for s, _ in backend.started} == {0, 1, 2, 3}
-    assert all(a.index < 2 for a in result.attempts)  # round 3 was cancelled
+    assert sorted(backend.started) == sorted([(s, a) for s in range(4) for a in (0, 1)]
+                                             + [(0, 2), (1, 2), (3, 2)])  # fmt: skip
+    assert sorted(backend.cancelled) == [(0, 2), (1, 2), (3, 2)]  # round 3 was cancelled
+    assert all(a.index < 2 for a in result.attempts)
+    assert backend.in_flight == 0
 
 
 def test_best_of_n_concurrency_bounds_requests_in_flight() -> None:
-    backend = Slow(0.1, good=None)
-    start = time.perf_counter()
+    def hold(request: LLMRequest) -> Any:
+        pair = (len(backend.started) + 1) // 2  # answered in pairs: both of a pair in flight
+        return lambda: len(backend.started) >= 2 * pair
+
+    backend = Held(good=None, hold=hold)
     result = p2c.Pipeline(backend, strategy="none", samples=4, concurrency=2).run("hammer")
-    assert time.perf_counter() - start >= 0.2 - 0.02  # 4 requests, 2 at a time
-    assert not result.ok and result.requests == 4
+    assert backend.max_in_flight == 2  # 4 requests, 2 at a time
+    assert not result.ok and result.requests == 4 and len(backend.started) == 4
     assert result.chosen is not None and result.final is not None
 
 

@@ -192,7 +192,7 @@ def test_the_cache_hits_on_a_rerun_over_http(loopback_llm: LoopbackLLM, tmp_path
 
 
 def test_best_of_n_over_http_is_concurrent(loopback_llm: LoopbackLLM) -> None:
-    loopback_llm.default = Reply(text=broken(), delay_s=0.3)
+    # each answer is held until all four requests are in flight at once (not timed)
+    loopback_llm.default = Reply(text=broken(), hold_until_in_flight=4)
     result = p2c.Pipeline(backend(loopback_llm), strategy="none", samples=4).run("bus")
-    arrivals = [request.time for request in loopback_llm.requests]
-    assert result.requests == 4 and max(arrivals) - min(arrivals) < 0.25
+    assert result.requests == 4 and loopback_llm.max_in_flight == 4

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import importlib
 import json
-import time
+import types
 from pathlib import Path
+from typing import Any
 
 import pytest
 from test_pipeline import broken_format, colliding, stuck, template
@@ -12,10 +14,17 @@ from test_pipeline import broken_format, colliding, stuck, template
 import prompt2craft as p2c
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError
+from prompt2craft.pipeline.judge import Judge
+
+COUNTED: dict[str, Any] = {"budget_s": 3600.0, "max_candidates": 300}
+"""Every search here is bounded by a count of candidates, not by time: a budget never reached
+and at most 300 candidates (the hardest case below needs 80), so what a test finds does not
+depend on the machine's speed. The wall-clock budget is tested with a fake clock."""
+COUNTED_CLI = ["--budget", "3600", "--max-candidates", "300"]
 
 
 def test_a_passing_plan_comes_back_unchanged() -> None:
-    result = p2c.repair(template("table"), category="table")
+    result = p2c.repair(template("table"), category="table", **COUNTED)
     assert result.ok and result.outcome == "passed already" and result.edits == ()
     assert result.plan == p2c.get_category("table").template
 
@@ -31,7 +40,7 @@ def test_a_repaired_plan_passes_every_stage_judged_from_scratch(
     answer: str, category: str, failed: str
 ) -> None:
     assert p2c.judge(answer, category=category).failed_stage == failed
-    result = p2c.repair(answer, category=category)
+    result = p2c.repair(answer, category=category, **COUNTED)
     assert result.ok and result.outcome == "repaired" and 1 <= len(result.edits) <= 2
     assert result.plan is not None
     again = p2c.judge(result.plan.to_json(), category=category)  # from scratch
@@ -42,23 +51,70 @@ def test_a_cylinder_across_its_hole_is_turned_along_it() -> None:
     parts = json.loads(template("hammer"))
     parts[1]["Orientation"] = "LEFT_RIGHT"
     assert p2c.judge(json.dumps(parts), category="hammer").codes == ["position.insert_mismatch"]
-    result = p2c.repair(json.dumps(parts), category="hammer")
+    result = p2c.repair(json.dumps(parts), category="hammer", **COUNTED)
     assert result.ok and result.edits == (
         "Handle_1: axis LEFT_RIGHT -> TOP_BOTTOM (along its hole)",
     )
 
 
-def test_the_search_is_deterministic_and_stays_within_its_budget() -> None:
-    first, second = (p2c.repair(stuck(), category="bus") for _ in range(2))
-    assert first.edits == second.edits and first.candidates == second.candidates
-    start = time.perf_counter()
-    short = p2c.repair(stuck(), category="bus", budget_s=0.05)
-    assert time.perf_counter() - start < 1.0  # one judged candidate past the budget at most
+def test_the_search_is_deterministic() -> None:
+    first, second = (p2c.repair(stuck(), category="bus", **COUNTED) for _ in range(2))
+    assert first.ok and first.edits == second.edits
+    assert first.candidates == second.candidates == 41
+
+
+class FakeClock:
+    """The repair module's ``time``: each reading advances 1 ms and each judging (format and
+    position, or physics) 100 ms, whatever the machine's speed. ``judgings`` holds the reading
+    (s since the search began) at which each judging started, the original answer's first."""
+
+    READING_S = 0.001
+    JUDGING_S = 0.1
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.now = 1000.0
+        self.first: float | None = None
+        self.judgings: list[float] = []
+        module = importlib.import_module("prompt2craft.pipeline.repair")
+        monkeypatch.setattr(module, "time", types.SimpleNamespace(perf_counter=self.perf_counter))
+        real = Judge.__call__
+
+        def judging(judge: Judge, answer: Any, *, seed: int = 0) -> p2c.Verdict:
+            self.judgings.append(self.now - (self.first or self.now))
+            self.now += self.JUDGING_S
+            return real(judge, answer, seed=seed)
+
+        monkeypatch.setattr(Judge, "__call__", judging)
+
+    def perf_counter(self) -> float:
+        self.now += self.READING_S
+        if self.first is None:
+            self.first = self.now  # the search's start
+        return self.now
+
+
+@pytest.mark.parametrize(("budget_s", "candidates", "judgings"), [(0.05, 0, 1), (1.0, 6, 9)])
+def test_the_search_stops_at_its_wall_clock_budget(
+    monkeypatch: pytest.MonkeyPatch, budget_s: float, candidates: int, judgings: int
+) -> None:
+    clock = FakeClock(monkeypatch)
+    short = p2c.repair(stuck(), category="bus", budget_s=budget_s, max_candidates=300)
     assert short.outcome == "no repair within budget" and short.plan is None
+    assert not short.ok and short.edits == ()
+    # 100 ms a judging on the fake clock: the original answer's (always), then candidates
+    # (format and position; physics for those that pass) while the next judging would end
+    # within the budget, its cost estimated from the longest of its kind so far. Without a
+    # budget this search judges 41 candidates and repairs the bus.
+    assert short.candidates == candidates and len(clock.judgings) == judgings
+    assert clock.judgings[0] == 0.0  # the original answer, before any candidate
+    assert all(began <= budget_s for began in clock.judgings)  # none started past the budget
+    candidates_ended = [began + FakeClock.JUDGING_S for began in clock.judgings[1:]]
+    assert all(ended <= budget_s for ended in candidates_ended)  # nor ended past it
+    assert short.elapsed_s == pytest.approx(clock.now - clock.first)
 
 
 def test_answers_without_a_plan_and_bad_options() -> None:
-    assert p2c.repair(broken_format(), function="hit").outcome == "nothing to repair"
+    assert p2c.repair(broken_format(), function="hit", **COUNTED).outcome == "nothing to repair"
     with pytest.raises(ConfigurationError, match="budget_s must be"):
         p2c.repair(stuck(), category="bus", budget_s=float("nan"))
     with pytest.raises(ConfigurationError, match="max_edits must be"):
@@ -71,21 +127,30 @@ def test_the_cli_writes_the_repaired_plan(
     plan = tmp_path / "bus.json"
     plan.write_text(stuck(), encoding="utf-8")
     out = tmp_path / "fixed.json"
-    code = main(["repair", str(plan), "--function", "rolling", "--out", str(out)])
-    assert code == 0 and "repaired: 2 edit(s)" in capsys.readouterr().out
+    code = main(["repair", str(plan), "--function", "rolling", *COUNTED_CLI, "--out", str(out)])
+    assert code == 0 and "repaired: 2 edit(s), 41 candidate(s)" in capsys.readouterr().out
     assert main(["validate", str(out), "--function", "rolling"]) == 0
     capsys.readouterr()
-    code = main(["repair", str(plan), "--function", "rolling", "--budget", "0.01", "--json"])
+    # one candidate cannot fix two glued axles: the count ends the search, not the clock
+    one = ["--budget", "3600", "--max-candidates", "1", "--json"]
+    code = main(["repair", str(plan), "--function", "rolling", *one])
     report = json.loads(capsys.readouterr().out)
     assert code == 1 and report["outcome"] == "no repair within budget"
+    assert report["candidates"] == 1 and report["plan"] is None
     assert main(["repair", str(plan), "--budget", "-1"]) == 2
+    for bad in ("0", "-3", "2.5", "many"):
+        with pytest.raises(SystemExit) as usage:
+            main(["repair", str(plan), "--max-candidates", bad])
+        assert usage.value.code == 2
+    assert "--max-candidates N" in capsys.readouterr().err
 
 
 def test_the_repair_strategy_repairs_before_re_prompting() -> None:
     from test_pipeline import Script
 
     script = Script(stuck(), template("bus"))
-    result = p2c.Pipeline(script, strategy={"type": "repair", "then": "resample"}).run("bus")
+    counted = {"type": "repair", "then": "resample", **COUNTED}
+    result = p2c.Pipeline(script, strategy=counted).run("bus")
     assert result.ok and len(script.requests) == 1  # repaired: no second request
     first, repaired = result.attempts
     assert first.source == "llm" and not first.ok
@@ -93,7 +158,7 @@ def test_the_repair_strategy_repairs_before_re_prompting() -> None:
     assert result.final == repaired and result.requests == 1
     assert list(result.to_pandas()["source"]) == ["llm", "repair"]
     unrepairable = Script(broken_format(), template("bus"))
-    fallback = p2c.Pipeline(unrepairable, strategy="repair").run("bus")
+    fallback = p2c.Pipeline(unrepairable, strategy={"type": "repair", **COUNTED}).run("bus")
     assert fallback.ok and len(unrepairable.requests) == 2  # no plan to repair: resample
     assert [a.source for a in fallback.attempts] == ["llm", "llm"]
     spec = p2c.to_config(p2c.strategies.build("repair"))
@@ -131,17 +196,17 @@ def wheel_on_wheel_and_glued_axles() -> str:
 
 
 def test_a_failed_search_reports_its_closest_miss() -> None:
-    result = p2c.repair(wheel_on_wheel_and_glued_axles(), category="bus", max_edits=1)
+    result = p2c.repair(wheel_on_wheel_and_glued_axles(), category="bus", max_edits=1, **COUNTED)
     assert not result.ok and result.verdict.failed_stage == "position"
     assert result.partial and result.partial_failed_stage == "physics"
     assert "closest: past the position stage" in str(result)
     answer = wheel_on_wheel_and_glued_axles()
-    nothing = p2c.repair(answer, category="bus", max_edits=1, max_candidates=1)
+    nothing = p2c.repair(answer, category="bus", max_edits=1, budget_s=3600.0, max_candidates=1)
     assert nothing.candidates == 1 and nothing.partial == ()  # the first edit did not help
 
 
 def test_max_candidates_bounds_the_search_independently_of_time() -> None:
-    runs = [p2c.repair(stuck(), category="bus", max_candidates=4, budget_s=60) for _ in range(2)]
+    runs = [p2c.repair(stuck(), category="bus", max_candidates=4, budget_s=3600) for _ in range(2)]
     assert [r.candidates for r in runs] == [4, 4]
     assert runs[0].outcome == runs[1].outcome and runs[0].edits == runs[1].edits
     with pytest.raises(ConfigurationError, match="max_candidates"):
@@ -156,7 +221,7 @@ def test_a_feedback_re_prompt_carries_the_closest_repair_as_a_hint() -> None:
         return " ".join(part["text"] for part in content if part["type"] == "text")
 
     answer = wheel_on_wheel_and_glued_axles()
-    strategy = {"type": "repair", "then": "feedback", "max_edits": 1}
+    strategy = {"type": "repair", "then": "feedback", "max_edits": 1, **COUNTED}
     script = Script(answer, template("bus"))
     result = p2c.Pipeline(script, strategy=strategy).run("bus")
     assert result.ok and len(script.requests) == 2
@@ -176,7 +241,7 @@ def test_an_odd_part_out_is_made_like_its_siblings_first() -> None:
     wheel["Available_obj"] = "disc_d120_l20"  # one wheel swapped for a larger disc
     answer = json.dumps(parts)
     assert not p2c.judge(answer, category="bus").ok
-    result = p2c.repair(answer, category="bus")
+    result = p2c.repair(answer, category="bus", **COUNTED)
     assert result.ok and result.edits == (
         "Wheel_1: object disc_d120_l20 -> disc_d50_l20 (as its siblings)",
     )
@@ -189,7 +254,7 @@ def test_the_wheel_that_did_not_turn_is_edited() -> None:
     wheel["Orientation"] = "FRONT_BACK"  # turned across its axle: it cannot roll
     answer = json.dumps(parts)
     assert p2c.judge(answer, category="skateboard").failed_stage == "physics"
-    result = p2c.repair(answer, category="skateboard")
+    result = p2c.repair(answer, category="skateboard", **COUNTED)
     assert result.ok and len(result.edits) == 1 and result.edits[0].startswith("Wheel_3: ")
 
 
@@ -202,6 +267,6 @@ def test_a_hole_in_the_wrong_place_is_moved_when_the_failure_names_what_is_inser
     failed = p2c.judge(answer, category="bus")
     assert failed.failed_stage == "position"
     assert "Body_1" not in json.dumps([f.details for f in failed.failures])  # only the axles
-    result = p2c.repair(answer, category="bus")
+    result = p2c.repair(answer, category="bus", **COUNTED)
     assert result.ok and result.edits[0].startswith("Body_1: Align_x of Hole_")  # either hole
     assert p2c.judge(result.plan.to_json(), category="bus").ok  # type: ignore[union-attr]

@@ -5,11 +5,12 @@ from __future__ import annotations
 import difflib
 import json
 import random
-import time
+import types
 
 import pytest
 from parts import box, rod
 
+from prompt2craft import suggest
 from prompt2craft.assembly import Assembly, PosedPart
 from prompt2craft.category import get_category
 from prompt2craft.placement import place
@@ -129,15 +130,42 @@ def test_broad_phase_on_holed_crafts_matches_all_pairs() -> None:
             assert verdicts(placed) == reference(placed)
 
 
-def test_broad_phase_is_fast_for_200_parts() -> None:
+class Reached(BaseException):
+    """Raised by work a test says must not happen (no ``except Exception`` turns it into an
+    ordinary error)."""
+
+
+def test_broad_phase_leaves_no_pair_of_a_200_part_tower_to_test(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The broad phase sweeps the bounding boxes in numpy: no per-pair Python work and no
+    narrow-phase test for 19,900 pairs of touching blocks (benchmarks/geometry.py times it,
+    target 5 ms)."""
     assembly = place(_tower_plan(200)).assembly
     assert assembly is not None and len(assembly) == 200
-    collision.check_assembly(assembly, TOLERANCE)
-    start = time.perf_counter()
+    narrow: list[object] = []
+
+    def per_pair(*args: object, **kwargs: object) -> None:
+        raise Reached("a pair of bounding boxes was compared in Python")
+
+    def penetration(*args: object, **kwargs: object) -> None:
+        narrow.append(args)
+
+    monkeypatch.setattr(collision, "aabb_overlap", per_pair)
+    monkeypatch.setattr(collision, "penetration", penetration)
     report = collision.check_assembly(assembly, TOLERANCE)
-    elapsed = time.perf_counter() - start
-    assert report.ok
-    assert elapsed < 0.05  # target 5 ms (benchmarks/geometry.py); generous for a loaded CI box
+    assert report.ok and narrow == []
+    assert report.measurements["pairs"] == 19_900 and report.measurements["pairs_tested"] == 0
+    rng = random.Random(7)
+    heap = [_random_part(rng, i, 400.0) for i in range(200)]  # some boxes overlap
+    expected = sum(
+        1
+        for i in range(200)
+        for j in range(i + 1, 200)
+        if min(aabb_overlap(heap[i], heap[j])) > TOLERANCE  # the real one, not the patched
+    )
+    report = collision.check_assembly(Assembly(parts=tuple(heap)), TOLERANCE)
+    assert report.measurements["pairs_tested"] == len(narrow) == expected < 19_900 // 10
 
 
 def _tower_plan(parts: int) -> CraftPlan:
@@ -231,7 +259,10 @@ def test_suggestions_on_a_mid_size_scene_are_exact() -> None:
             assert close_matches(value, names, n=3, cutoff=cutoff) == expected, value
 
 
-def test_suggestions_stay_fast_for_a_large_scene() -> None:
+def test_suggestions_score_few_names_of_a_large_scene(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The work is bounded, not timed (benchmarks/geometry.py times it: ~0.5 s for 194 look-ups
+    on 2 cores; difflib alone took ~18 s): difflib scores every one of the 10,000 names for each
+    look-up, ``close_matches`` at most ``EXACT_CANDIDATES`` (256) of them."""
     rng = random.Random(2)
     names = [
         f"block_{rng.randint(10, 250)}x{rng.randint(10, 250)}x{rng.randint(10, 250)}_{i}"
@@ -240,10 +271,24 @@ def test_suggestions_stay_fast_for_a_large_scene() -> None:
         for i in range(10_000)
     ]
     unknown = _typos(names, rng, 194)
-    start = time.perf_counter()
-    found = [close_matches(value, names, key=object_key) for value in unknown]
-    elapsed = time.perf_counter() - start
-    assert elapsed < 5.0  # ~0.5 s on a 2-core box; difflib alone took ~18 s
+    scored: list[int] = []  # exact scores (difflib's ratio) per look-up
+
+    class Counting(difflib.SequenceMatcher):
+        def ratio(self) -> float:
+            scored[-1] += 1
+            return super().ratio()
+
+    counting = types.SimpleNamespace(
+        SequenceMatcher=Counting, get_close_matches=difflib.get_close_matches
+    )
+    monkeypatch.setattr(suggest, "difflib", counting)
+    found = []
+    for value in unknown:
+        scored.append(0)
+        found.append(close_matches(value, names, key=object_key))
+    assert 0 < max(scored) <= 256  # of 10,000 names per look-up
+    assert sum(scored) <= len(unknown) * len(names) // 100  # 1 % of difflib's (8,236 now)
+    monkeypatch.undo()
     for value, matches in list(zip(unknown, found, strict=True))[:5]:  # the best match agrees
         expected = _difflib(value, names, key=object_key)
         assert matches[:1] == expected[:1], value
