@@ -9,7 +9,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.errors import ConfigurationError, LLMError, Prompt2CraftError, SceneError
+from prompt2craft.errors import (
+    ConfigurationError,
+    InternalError,
+    LLMError,
+    Prompt2CraftError,
+    SceneError,
+)
 
 if TYPE_CHECKING:  # the CLI imports the library lazily, inside each subcommand
     from prompt2craft.category import Category
@@ -31,7 +37,9 @@ EXIT_USAGE = 2
 EXIT_LLM = 3
 """``generate``: the LLM provider failed (authentication, unreachable, retries exhausted)."""
 EXIT_INTERNAL = 70
-"""An unexpected internal error (a bug: ``--debug`` shows the traceback)."""
+"""An internal error: an ``InternalError`` (prompt2craft could not judge: a kernel, coal, the
+decomposition or MuJoCo failed; never a verdict) or an unexpected exception (a bug); ``--debug``
+shows the traceback. ``evaluate``: some trials ended in an internal error (logged, resumable)."""
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -463,6 +471,7 @@ def cmd_repair(args: argparse.Namespace) -> int:
         scene=_load_scene(args.scene),
         budget_s=args.budget,
         max_edits=args.max_edits,
+        max_candidates=args.max_candidates,
         seed=args.seed,
     )
     if args.out is not None and found.plan is not None:
@@ -599,6 +608,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         progress=False if args.quiet else None,
     )
     print(result)
+    if result.internal_errors:
+        print(
+            f"{PROG} {args.command}: internal error: {result.internal_errors} of "
+            f"{result.trials} trials could not be judged (prompt2craft's failure, not the "
+            f"LLM's; logged with status 'error', not counted in the report). Fix it and run "
+            f"the same command to judge them again.",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     return EXIT_OK
 
 
@@ -608,6 +626,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     result = report(args.run)
     out = Path(args.out) if args.out is not None else default_report_folder(args.run)
     written = result.write(out)
+    for warning in result.warnings:  # mixed versions, or not the lock's: also atop report.md
+        print(f"{PROG} report: warning: {warning}", file=sys.stderr)
     if args.json:
         tables = {"table1": result.table1, "table2": result.table2, "table3": result.table3}
         _print_json(
@@ -620,6 +640,9 @@ def cmd_report(args: argparse.Namespace) -> int:
                     for name, frame in tables.items()
                 },
                 "notes": result.notes,
+                "internal_errors": result.internal_errors,
+                "versions": result.versions,
+                "warnings": result.warnings,
             }
         )
     else:
@@ -934,6 +957,13 @@ def build_parser() -> argparse.ArgumentParser:
     mend.add_argument("--function", metavar="TEST", help="physics function test (default: none)")
     mend.add_argument("--budget", type=float, default=2.0, help="search time budget, s (2)")
     mend.add_argument("--max-edits", type=_positive, default=2, help="edits combined (2)")
+    mend.add_argument(
+        "--max-candidates",
+        type=_positive,
+        metavar="N",
+        help="the most candidates judged, >= 1 (default: no limit, only --budget); with a "
+        "--budget never reached, the search does not depend on the machine's speed",
+    )
     mend.add_argument("--seed", type=_seed, default=0, help="seed of the function test (>= 0)")
     mend.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     mend.add_argument("--out", metavar="FILE", help="write the repaired plan (paper JSON)")
@@ -978,7 +1008,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Returns:
         The exit code: 0 ok, 1 invalid, 2 usage error, 3 LLM provider failed, 70 internal error
-        (messages on stderr).
+        (an ``InternalError`` or a bug: one line on stderr, the traceback only with --debug).
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -988,6 +1018,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(handler(args))
+    except InternalError as error:  # prompt2craft could not judge: not a verdict, not usage
+        if args.debug:
+            import traceback
+
+            traceback.print_exc()
+        hint = "" if args.debug else " (run again with --debug for the traceback)"
+        line = " ".join(str(error).split())  # one line, whatever the message held
+        print(f"{PROG} {args.command}: internal error: {line}{hint}", file=sys.stderr)
+        return EXIT_INTERNAL
     except LLMError as error:
         print(f"{PROG} {args.command}: LLM error: {error}", file=sys.stderr)
         return EXIT_LLM

@@ -63,12 +63,13 @@ class Report:
         internal_errors: Trials that ended in an internal error (status ``error``): excluded
             from every table.
         versions: The distinct package versions the run's sessions recorded, in order: each
-            ``{"sessions": [1, 2], "packages": {"python": "3.11.7", "mujoco": ..., ...}}``
-            (``None``: not installed); one entry unless the run was resumed under other
+            ``{"sessions": [1, 2], "packages": {"python": "3.11.7", "mujoco": ..., ...},
+            "records": 96}`` (``None``: not installed; ``records``: the attempts, repairs and
+            trials those sessions logged); one entry unless the run was resumed under other
             versions.
-        warnings: What makes the tables harder to reproduce: mixed versions, versions other
-            than ``requirements/lock.txt``'s (on top of ``report.md``; the CLI prints them on
-            stderr).
+        warnings: What makes the tables harder to reproduce: sessions that judged trials with
+            different versions, versions other than ``requirements/lock.txt``'s (on top of
+            ``report.md``; the CLI prints them on stderr).
     """
 
     trials: pandas.DataFrame
@@ -293,39 +294,49 @@ def internal_error_note(errors: int, trials: int) -> str | None:
 
 def version_sets(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The distinct ``packages`` of a log's ``session`` records, in order, each with the
-    (1-based) sessions that recorded it: ``[{"sessions": [1, 2], "packages": {...}}]``."""
+    (1-based) sessions that recorded it and how many records (attempts, repairs, trials) those
+    sessions logged: ``[{"sessions": [1, 2], "packages": {...}, "records": 96}]``."""
     found: list[dict[str, Any]] = []
-    sessions = [r for r in records if r.get("type") == "session"]
-    for number, session in enumerate(sessions, start=1):
+    current: dict[str, Any] | None = None
+    number = 0
+    for record in records:
+        kind = record.get("type")
+        if kind != "session":
+            if current is not None and kind in ("attempt", "repair", "trial"):
+                current["records"] += 1
+            continue
+        number += 1
+        recorded = dict(record.get("packages") or {})
         packages = {
-            str(name): None if version in (None, "not installed") else str(version)
-            for name, version in sorted(dict(session.get("packages") or {}).items())
+            str(name): None if recorded[name] in (None, "not installed") else str(recorded[name])
+            for name in sorted(recorded, key=_package_order)
         }
-        for entry in found:
-            if entry["packages"] == packages:
-                entry["sessions"].append(number)
-                break
-        else:
-            found.append({"sessions": [number], "packages": packages})
+        current = next((entry for entry in found if entry["packages"] == packages), None)
+        if current is None:
+            current = {"sessions": [], "packages": packages, "records": 0}
+            found.append(current)
+        current["sessions"].append(number)
     return found
 
 
 def version_warnings(sets: list[dict[str, Any]], lock: dict[str, str] | None = None) -> list[str]:
-    """Warnings about a run's version sets: more than one (the run mixes versions), or
-    versions other than ``lock`` (default: the ones ``requirements/lock.txt`` pins, shipped as
-    ``prompt2craft/data/lock.toml``)."""
+    """Warnings about the version sets of a run (``version_sets``) whose sessions logged
+    something (a resume that had nothing left to do judged nothing): more than one (the run
+    mixes versions), or versions other than ``lock`` (default: the ones
+    ``requirements/lock.txt`` pins, shipped as ``prompt2craft/data/lock.toml``)."""
     from prompt2craft.versions import differences, locked
 
     warnings = []
-    if len(sets) > 1:
-        names = {name for entry in sets for name in entry["packages"]}
-        changed = sorted(n for n in names if len({e["packages"].get(n) for e in sets}) > 1)
+    judged = [entry for entry in sets if entry.get("records", 1)]
+    if len(judged) > 1:
+        names = {name for entry in judged for name in entry["packages"]}
+        changed = sorted(n for n in names if len({e["packages"].get(n) for e in judged}) > 1)
         detail = "; ".join(
             f"{name} "
             + ", ".join(
                 f"{entry['packages'].get(name) or 'not installed'} in "
                 f"{_sessions(entry['sessions'])}"
-                for entry in sets
+                for entry in judged
             )
             for name in changed
         )
@@ -335,9 +346,9 @@ def version_warnings(sets: list[dict[str, Any]], lock: dict[str, str] | None = N
             f"sweep again in a new folder to get tables of one set of versions"
         )
     lock = locked() if lock is None else lock
-    if sets and lock:
+    if judged and lock:
         differ: dict[str, set[str]] = {}
-        for entry in sets:
+        for entry in judged:
             for name, (mine, _) in differences(entry["packages"], lock).items():
                 differ.setdefault(name, set()).add(mine or "not installed")
         if differ:
@@ -350,6 +361,14 @@ def version_warnings(sets: list[dict[str, Any]], lock: dict[str, str] | None = N
                 f"tables may not reproduce with the lock (docs/dependencies.md)"
             )
     return warnings
+
+
+def _package_order(name: str) -> tuple[int, str]:
+    """Python, then ``prompt2craft.versions.PACKAGES`` in their order, then the others."""
+    from prompt2craft.versions import PACKAGES
+
+    order = ["python", *PACKAGES]
+    return (order.index(name), "") if name in order else (len(order), name)
 
 
 def _sessions(numbers: list[int]) -> str:

@@ -101,6 +101,9 @@ class CraftResult(BaseModel):
         config: The pipeline's configuration (``Pipeline.to_config()``; no secrets).
         wall_s: Wall time of the run (s).
         files: After ``save``: each file written, or why it was skipped.
+        versions: After ``save``: the versions of Python and the engines of the process that
+            saved it (``prompt2craft.versions.versions()``; a result saved again keeps the
+            first ones); empty in a result saved before versions were recorded.
     """
 
     model_config = ConfigDict(frozen=True)
@@ -115,6 +118,7 @@ class CraftResult(BaseModel):
     config: dict[str, Any] = Field(default_factory=dict)
     wall_s: float = 0.0
     files: dict[str, str] = Field(default_factory=dict)
+    versions: dict[str, str | None] = Field(default_factory=dict)
 
     # ------------------------------------------------------------------ reading
 
@@ -187,16 +191,8 @@ class CraftResult(BaseModel):
         )
 
     def to_pandas(self) -> pandas.DataFrame:
-        """One row per attempt: sample, attempt, stage reached, codes, timings, usage.
-
-        Needs pandas (``pip install "prompt2craft[pandas]"``).
-        """
-        try:
-            import pandas
-        except ImportError:
-            raise ConfigurationError(
-                'to_pandas needs pandas: pip install "prompt2craft[pandas]" (or pandas)'
-            ) from None
+        """One row per attempt: sample, attempt, stage reached, codes, timings, usage."""
+        import pandas  # a dependency; imported here so that ``import prompt2craft`` stays light
 
         rows = []
         for attempt in self.attempts:
@@ -294,7 +290,8 @@ class CraftResult(BaseModel):
         """Write the result to ``folder`` (created if missing; its parent must exist).
 
         Files: ``attempts.json`` (this whole result: every attempt with its messages, answer and
-        verdict; ``load`` reads it), and for a chosen attempt that could be placed:
+        verdict, and ``versions``: those of Python and the engines; ``load`` reads it), and
+        for a chosen attempt that could be placed:
         ``craft.json`` (its plan, the paper's JSON), ``craft.glb`` (one node per part),
         ``craft.xml`` (the MuJoCo model, MJCF) and ``render.png`` (skipped, with the reason in
         ``files``, when no OpenGL is available). Every file is written atomically; existing
@@ -343,7 +340,9 @@ class CraftResult(BaseModel):
             if what.startswith("skipped") and stale.is_file() and not stale.is_symlink():
                 stale.unlink()
         files[RESULT_FILE] = "every attempt and the verdicts (CraftResult.load reads it)"
-        saved = self.model_copy(update={"files": files})
+        from prompt2craft.versions import versions
+
+        saved = self.model_copy(update={"files": files, "versions": self.versions or versions()})
         outputs[target / RESULT_FILE] = saved.model_dump_json(indent=1).encode("utf-8")
         write_atomic(outputs)
         return saved
