@@ -238,11 +238,9 @@ class Assembly(BaseModel):
         ]
 
     def to_pandas(self) -> Any:
-        """The parts as a ``pandas.DataFrame`` (needs pandas installed)."""
-        try:
-            import pandas as pd
-        except ImportError:  # pragma: no cover - depends on the environment
-            raise ImportError("Assembly.to_pandas() needs pandas: pip install pandas") from None
+        """The parts as a ``pandas.DataFrame`` (pandas is imported only here)."""
+        import pandas as pd  # a dependency, imported only here
+
         return pd.DataFrame(self.to_records())
 
     def __str__(self) -> str:

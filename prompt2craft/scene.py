@@ -6,7 +6,7 @@ import json
 import math
 import numbers
 import re
-import sys
+import tomllib
 from collections.abc import Iterator
 from functools import lru_cache
 from importlib import resources
@@ -19,11 +19,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from prompt2craft.errors import SceneError
 from prompt2craft.files import MiB, read_bounded
 from prompt2craft.plan.models import MAX_DIMENSION_MM, CylinderAxis
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 DEFAULT_SCENE_RESOURCE = "default_scene.toml"
 """The packaged default scene, ``prompt2craft/data/default_scene.toml``."""
@@ -233,11 +228,9 @@ class Scene(BaseModel):
         return records
 
     def to_pandas(self) -> Any:
-        """The objects as a ``pandas.DataFrame`` (needs pandas installed)."""
-        try:
-            import pandas as pd
-        except ImportError:  # pragma: no cover - depends on the environment
-            raise ImportError("Scene.to_pandas() needs pandas: pip install pandas") from None
+        """The objects as a ``pandas.DataFrame`` (pandas is imported only here)."""
+        import pandas as pd  # a dependency, imported only here
+
         return pd.DataFrame(self.to_records())
 
     def __str__(self) -> str:

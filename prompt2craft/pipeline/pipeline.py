@@ -572,14 +572,10 @@ def _test_config(test: Any) -> dict[str, Any]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    import sys
+
+    import tomllib
 
     from prompt2craft.files import read_bounded
-
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
 
     data = read_bounded(path, MAX_CONFIG_BYTES, "pipeline config")
     try:
