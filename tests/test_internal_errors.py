@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import pytest
+from test_pipeline_robustness import hole_across_a_rod
 
 import prompt2craft as p2c
 from prompt2craft.cli import EXIT_INTERNAL, main
@@ -146,24 +147,6 @@ def test_judge_raises_when_mujoco_compile_fails(failing_compile: None) -> None:
     assert_one_line_internal(
         caught.value, "MuJoCo compiling", "ValueError: compile boom", f"mujoco {version('mujoco')}"
     )
-
-
-def hole_across_a_rod() -> list[dict[str, Any]]:
-    """A hammer whose handle has a hole across its axis: a layout we document as unsupported."""
-    parts = json.loads(template("hammer"))
-    parts[0], parts[1] = parts[1], parts[0]
-    handle, head = parts
-    handle["Modifications"] = [
-        {"Name": "Hole_1", "Align_x": "CENTER", "Align_y": "RIGHT_LEFT_FULL", "Align_z": "HIGH"}
-    ]
-    handle["Connections"] = []
-    head["Modifications"] = []
-    head["Available_obj"], head["Orientation"] = "rod_d10_l100", "LEFT_RIGHT"
-    head["Connections"] = [
-        {"to_part": "Handle_1", "contact_type": "Inserted", "type": "FIXED",
-         "to_modification": "Hole_1"}
-    ]  # fmt: skip
-    return parts
 
 
 def test_only_documented_hole_layouts_are_model_errors(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -66,8 +66,8 @@ def test_no_plan_escapes_the_classified_failures(case: tuple[str, list[dict[str,
         assert verdict.failed_stage == "position" and verdict.codes == position.report.codes
 
 
-def test_a_hole_physics_cannot_model_is_a_classified_failure() -> None:
-    """A rod with a hole across its axis places and validates, but MuJoCo cannot model it."""
+def hole_across_a_rod() -> list[dict[str, Any]]:
+    """A hammer whose handle has a hole across its axis: a layout we document as unsupported."""
     parts = json.loads(p2c.get_category("hammer").template_json())
     parts[0], parts[1] = parts[1], parts[0]
     handle, head = parts
@@ -81,7 +81,12 @@ def test_a_hole_physics_cannot_model_is_a_classified_failure() -> None:
         {"to_part": "Handle_1", "contact_type": "Inserted", "type": "FIXED",
          "to_modification": "Hole_1"}
     ]  # fmt: skip
-    position = p2c.check_position(p2c.parse_plan(parts).plan)
+    return parts
+
+
+def test_a_hole_physics_cannot_model_is_a_classified_failure() -> None:
+    """A rod with a hole across its axis places and validates, but MuJoCo cannot model it."""
+    position = p2c.check_position(p2c.parse_plan(hole_across_a_rod()).plan)
     assert position.ok, position.report
     result = run_function_test("hit", position.assembly)
     assert result.report.codes == ["physics.model_error"]
