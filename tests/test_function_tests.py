@@ -454,3 +454,15 @@ def test_a_function_style_test_pickles_with_its_options(registered: list[str]) -
     assert to_config(again) == {"type": "lab.still.v1", "seconds": 0.2}
     assert again.options == {"seconds": 0.2} and again.name == "lab.still"
     assert run_function_test(again, table()).simulated_s == pytest.approx(0.2)
+
+
+def test_an_outcome_takes_a_numpy_comparison_as_a_plain_bool() -> None:
+    import warnings
+
+    import numpy as np
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy 2.2 warns when a numpy bool is read as an index
+        passed = p2c.Outcome(ok=np.float64(0.001) < 0.005)
+        failed = p2c.Outcome(ok=np.float64(0.01) < 0.005)
+    assert passed.ok is True and failed.ok is False

@@ -22,7 +22,7 @@ import inspect
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from prompt2craft.errors import ConfigurationError, RegistryError
 from prompt2craft.registry import SPEC_ATTRIBUTE, Component, function_tests, split_version
@@ -54,6 +54,16 @@ class Outcome(BaseModel):
     code: str = ""
     message: str = ""
     measurements: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("ok", mode="before")
+    @classmethod
+    def _numpy_bool(cls, value: Any) -> Any:
+        """A numpy bool (what ``moved < 0.005`` gives on numpy numbers) as a Python bool:
+        pydantic would read it through ``__index__``, which numpy deprecates."""
+        kind = type(value)
+        if kind.__module__ == "numpy" and kind.__name__ in ("bool", "bool_"):
+            return bool(value)
+        return value
 
 
 class FunctionTest(Component):
