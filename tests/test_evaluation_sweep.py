@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -37,10 +38,12 @@ CATEGORIES = sorted(p.stem for p in IMAGES.glob("*.png"))
 OFFLINE = {"type": "offline", "temperature": 0.8}
 
 
-def make_manifest(folder: Path, copies: int = 1) -> Path:
-    """A CSV manifest of the example images, ``copies`` distinct files per category."""
+def make_manifest(
+    folder: Path, copies: int = 1, categories: Sequence[str] = tuple(CATEGORIES)
+) -> Path:
+    """A CSV manifest of the example images of ``categories``, ``copies`` distinct files each."""
     rows = []
-    for category in CATEGORIES:
+    for category in categories:
         data = (IMAGES / f"{category}.png").read_bytes()
         for copy in range(copies):
             name = f"{category}-{copy}.png"

@@ -9,7 +9,6 @@ again on resume) and the report counts it apart.
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import pickle
@@ -22,6 +21,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import pytest
+from test_evaluation_sweep import make_manifest
 from test_pipeline_robustness import hole_across_a_rod
 
 import prompt2craft as p2c
@@ -341,16 +341,7 @@ def test_cli_generate_subprocess_with_a_plugin_kernel(tmp_path: Path) -> None:
 
 def two_images(folder: Path) -> Path:
     """hammer (a holed head: the broken kernel fails) and table (no holes: judged)."""
-    rows = []
-    for category in ("hammer", "table"):
-        shutil.copy(IMAGES / f"{category}.png", folder / f"{category}.png")
-        rows.append({"image": f"{category}.png", "category": category})
-    path = folder / "manifest.csv"
-    with open(path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, ["image", "category"])
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
+    return make_manifest(folder, categories=("hammer", "table"))
 
 
 def records(run_dir: Path, kind: str) -> list[dict[str, Any]]:
