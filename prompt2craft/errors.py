@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 
 
 class Prompt2CraftError(Exception):
@@ -133,3 +134,22 @@ def internal_error(
         f"{versions}. This is prompt2craft's failure, not the plan's: {outcome}"
     )
     return InternalError(message, component=component)
+
+
+@contextlib.contextmanager
+def internal_errors(
+    component: str,
+    *parts: str,
+    library: str | None,
+    keep: tuple[type[BaseException], ...] = (),
+) -> Iterator[None]:
+    """Raise whatever the block raises as an ``InternalError`` of ``component`` on ``parts``
+    (see ``internal_error``); an ``InternalError`` and the ``keep`` types (e.g. a documented
+    rejection) pass unchanged."""
+    passing: tuple[type[BaseException], ...] = (InternalError, *keep)
+    try:
+        yield
+    except Exception as error:
+        if isinstance(error, passing):
+            raise
+        raise internal_error(component, error, parts=parts, library=library) from error

@@ -15,9 +15,8 @@ A ``customize`` hook's own exceptions propagate unchanged.
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from prompt2craft.assembly import Assembly, PosedPart
-from prompt2craft.errors import InternalError, Prompt2CraftError, internal_error
+from prompt2craft.errors import Prompt2CraftError, internal_error, internal_errors
 from prompt2craft.physics.settings import PhysicsSettings
 
 if TYPE_CHECKING:
@@ -65,6 +64,10 @@ _FOVY_DEG = 45.0
 class CraftModelError(Prompt2CraftError, ValueError):
     """An assembly cannot be turned into a MuJoCo model by a documented rule (the message names
     the part and why): a hole layout ``decomposable`` refuses, or no parts at all."""
+
+
+_RULES = (CraftModelError,)
+"""What passes ``internal_errors`` unchanged while building: the documented rejections."""
 
 
 @dataclass
@@ -266,18 +269,6 @@ def _convex_pieces(part: PosedPart, segments: int) -> list[np.ndarray]:
         ) from error
 
 
-@contextlib.contextmanager
-def _mujoco_step(component: str, *parts: str) -> Iterator[None]:
-    """Raise what a MuJoCo call raises as an ``InternalError`` of ``component`` (a
-    ``CraftModelError`` or ``InternalError`` from inside passes unchanged)."""
-    try:
-        yield
-    except (CraftModelError, InternalError):
-        raise
-    except Exception as error:
-        raise internal_error(component, error, parts=parts, library="mujoco") from error
-
-
 def _add_environment(spec: mujoco.MjSpec, assembly: Assembly, settings: PhysicsSettings) -> Any:
     """Floor, lights and cameras; returns the floor geom."""
     import mujoco
@@ -420,7 +411,7 @@ def build_model(
     settings = settings or PhysicsSettings()
     if not len(assembly):
         raise CraftModelError("the assembly has no parts: there is nothing to simulate")
-    with _mujoco_step("MuJoCo building the model spec"):
+    with internal_errors("MuJoCo building the model spec", library="mujoco", keep=_RULES):
         spec = mujoco.MjSpec()
         spec.modelname = "craft"
         _configure(spec, settings)
@@ -443,7 +434,9 @@ def build_model(
         parts = [assembly.part(name) for name in group]
         center_mm = group_center_mm(parts)
         body_name = f"body:{group[0]}"
-        with _mujoco_step("MuJoCo building the model spec", *group):
+        with internal_errors(
+            "MuJoCo building the model spec", *group, library="mujoco", keep=_RULES
+        ):
             body = spec.worldbody.add_body(name=body_name, pos=(center_mm * scale).tolist())
             body.add_freejoint()
         group_bodies[body_name] = body
@@ -451,13 +444,16 @@ def build_model(
             bodies[part.name] = body
             body_of_part[part.name] = body_name
             rgba = [*_PALETTE[index[part.name] % len(_PALETTE)], 1.0]
-            with _mujoco_step("MuJoCo building the model spec", part.name):
+            with internal_errors(
+                "MuJoCo building the model spec", part.name, library="mujoco", keep=_RULES
+            ):
                 geoms[part.name] = _add_part(spec, body, part, center_mm, settings, rgba, common)
 
     parts_handle = SpecParts(assembly, settings, bodies, geoms, group_bodies, floor)
     if customize is not None:
         customize(spec, parts_handle)  # the function test's hook: its errors are its own
-    with _mujoco_step("MuJoCo compiling the craft model"):  # compile errors are ValueErrors
+    # MuJoCo reports compile errors as ValueError: ours too (the plan was checked before)
+    with internal_errors("MuJoCo compiling the craft model", library="mujoco", keep=_RULES):
         model = spec.compile()
         part_geoms = {
             name: [int(model.geom(geom.name).id) for geom in handles]

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from prompt2craft.assembly import AXES, Assembly, PosedPart
+from prompt2craft.errors import internal_errors
 from prompt2craft.position.shapes import (
     AXIS_WORDS,
     PartShape,
@@ -45,7 +46,6 @@ from prompt2craft.position.shapes import (
     direction_word,
     identity,
     inside_solid,
-    internal_errors,
     tolerance_option,
     unit_vector,
 )
@@ -108,7 +108,9 @@ def collide_primitives(
     request.enable_contact = True
     request.num_max_contacts = 1
     result = coal.CollisionResult()
-    with internal_errors("coal colliding two primitives", first.part.name, second.part.name):
+    with internal_errors(
+        "coal colliding two primitives", first.part.name, second.part.name, library="coal"
+    ):
         coal.collide(
             first.primitive, first.primitive_transform, second.primitive,
             second.primitive_transform, request, result,
@@ -141,7 +143,9 @@ def collide_mesh(
     request.enable_contact = True
     request.num_max_contacts = max(1, holed.triangles)
     result = coal.CollisionResult()
-    with internal_errors("coal colliding a holed mesh", holed.part.name, solid.part.name):
+    with internal_errors(
+        "coal colliding a holed mesh", holed.part.name, solid.part.name, library="coal"
+    ):
         coal.collide(
             holed.mesh_model, identity(), solid.primitive, solid.primitive_transform, request,
             result,

@@ -13,6 +13,7 @@ import math
 from typing import Any, ClassVar
 
 from prompt2craft.assembly import AXES, Assembly, AssemblyConnection, HoleCut, PosedPart
+from prompt2craft.errors import internal_errors
 from prompt2craft.plan.models import ContactType
 from prompt2craft.position.shapes import (
     AXIS_WORDS,
@@ -20,7 +21,6 @@ from prompt2craft.position.shapes import (
     PartShapes,
     aabb_overlap,
     inside_solid,
-    internal_errors,
     tolerance_option,
     unit_vector,
 )
@@ -46,7 +46,9 @@ def distance(
     geometry_b, transform_b = second.geometry
     request = coal.DistanceRequest()
     result = coal.DistanceResult()
-    with internal_errors("coal measuring a distance", first.part.name, second.part.name):
+    with internal_errors(
+        "coal measuring a distance", first.part.name, second.part.name, library="coal"
+    ):
         gap = float(
             coal.distance(geometry_a, transform_a, geometry_b, transform_b, request, result)
         )

@@ -8,21 +8,20 @@ once per check: create one per ``check`` call, never keep it between assemblies.
 
 A kernel or coal call that raises is prompt2craft's failure, never the plan's: it is raised as
 ``InternalError`` (naming the kernel or coal, the part(s), the original exception and the
-library's version), never turned into a warning or a failure (``internal_errors`` below).
+library's version), never turned into a warning or a failure (``errors.internal_errors``).
 
 coal is imported inside the functions: importing this module stays light.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from prompt2craft.assembly import Assembly, PosedPart
-from prompt2craft.errors import InternalError, internal_error
+from prompt2craft.errors import internal_errors
 
 if TYPE_CHECKING:
     import coal
@@ -169,25 +168,21 @@ class PartShapes:
         key = id(part)
         shape = self._shapes.get(key)
         if shape is None:
-            try:
+            # ValueError: NaN or <= 0 sizes; or coal itself failed
+            with internal_errors("the coal shape of a posed part", part.name, library="coal"):
                 geometry, transform = primitive(part)
-            except Exception as error:  # ValueError: NaN or <= 0 sizes; or coal itself failed
-                raise internal_error(
-                    "the coal shape of a posed part", error, parts=[part.name], library="coal"
-                ) from error
             shape = PartShape(part, geometry, transform)
             if part.holes:
                 kernel = self.kernel  # a bad kernel name or spec is the caller's: not wrapped
-                try:
+                with internal_errors(  # the kernel is ours (or a plugin): never the plan's
+                    f"geometry kernel {kernel_label(kernel)} meshing a holed part",
+                    part.name,
+                    library=kernel_library(kernel),
+                ):
                     vertices, faces = part_arrays(kernel, part)
-                except Exception as error:  # the kernel is ours (or a plugin): never the plan's
-                    raise internal_error(
-                        f"geometry kernel {kernel_label(kernel)} meshing a holed part",
-                        error,
-                        parts=[part.name],
-                        library=kernel_library(kernel),
-                    ) from error
-                with internal_errors("coal building the BVH mesh of a holed part", part.name):
+                with internal_errors(
+                    "coal building the BVH mesh of a holed part", part.name, library="coal"
+                ):
                     shape.mesh_model = mesh_model(vertices, faces)
                 shape.triangles = len(faces)
             self._shapes[key] = shape
@@ -200,30 +195,16 @@ class PartShapes:
             InternalError: the kernel failed (or gave no finite number).
         """
         kernel = self.kernel
-        try:
+        with internal_errors(
+            f"geometry kernel {kernel_label(kernel)} computing an intersection volume",
+            first.name,
+            second.name,
+            library=kernel_library(kernel),
+        ):
             volume = float(kernel.intersection_volume(first, second))
             if not math.isfinite(volume):
                 raise ValueError(f"the intersection volume is {volume!r} mm³")
-        except Exception as error:
-            raise internal_error(
-                f"geometry kernel {kernel_label(kernel)} computing an intersection volume",
-                error,
-                parts=[first.name, second.name],
-                library=kernel_library(kernel),
-            ) from error
         return volume
-
-
-@contextlib.contextmanager
-def internal_errors(component: str, *parts: str, library: str = "coal") -> Iterator[None]:
-    """Raise whatever the block raises (but an ``InternalError``) as an ``InternalError`` of
-    ``component`` on ``parts``: a coal query that fails judges nothing."""
-    try:
-        yield
-    except InternalError:
-        raise
-    except Exception as error:
-        raise internal_error(component, error, parts=parts, library=library) from error
 
 
 def kernel_label(kernel: Any) -> str:
