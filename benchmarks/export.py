@@ -29,14 +29,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from prompt2craft.assembly import Assembly
+    from prompt2craft.model.assembly import Assembly
 
 HERE = Path(__file__).resolve().parent
 
 _CHILD = """
 import json, sys, time
 from pathlib import Path
-from prompt2craft.assembly import Assembly
+from prompt2craft.model.assembly import Assembly
 
 source, target, writer, mode = sys.argv[1:5]
 assembly = Assembly.model_validate_json(Path(source).read_text("utf-8"))
@@ -44,7 +44,7 @@ if mode == "warm":
     import manifold3d, numpy
 start = time.perf_counter()
 if writer == "numpy":
-    from prompt2craft.geometry.export import export_assembly
+    from prompt2craft.pipeline.export import export_assembly
     export_assembly(assembly, target)
 else:
     sys.path.insert(0, {here!r})
@@ -62,8 +62,8 @@ def trimesh_glb_bytes(assembly: Assembly, kernel: Any = "manifold", units: str =
     from trimesh.exchange.gltf import export_glb
     from trimesh.visual.material import PBRMaterial
 
-    from prompt2craft.geometry import export
-    from prompt2craft.geometry.kernel import get_kernel
+    from prompt2craft.pipeline import export
+    from prompt2craft.stages.position.kernel import get_kernel
 
     solver = get_kernel(kernel)
     transform = export.file_transform("glb", units)  # type: ignore[arg-type]
@@ -121,9 +121,8 @@ def run_child(source: Path, target: Path, writer: str, mode: str) -> tuple[float
 
 def main(argv: list[str] | None = None) -> int:
     """Measure every category; exit 1 if the numpy writer imports trimesh or the buffers differ."""
-    from prompt2craft.category import get_category
-    from prompt2craft.placement import place
-    from prompt2craft.registry import categories
+    from prompt2craft.model.category import categories, get_category
+    from prompt2craft.stages.position.placement import place
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("-n", "--runs", type=int, default=3, help="fresh interpreters per cell")

@@ -33,15 +33,15 @@ from typing import Any
 from timing import median_ms
 
 import prompt2craft as p2c
-from prompt2craft.assembly import Assembly, PosedPart
-from prompt2craft.geometry import get_kernel
-from prompt2craft.placement import place
-from prompt2craft.plan.models import CraftPlan
-from prompt2craft.position import collision as collision_module
-from prompt2craft.position.collision import CollisionCheck
-from prompt2craft.position.contacts import ContactsCheck
-from prompt2craft.position.shapes import PartShapes, aabb_overlap
-from prompt2craft.validation import ValidationContext
+from prompt2craft.model.assembly import Assembly, PosedPart
+from prompt2craft.model.plan import CraftPlan
+from prompt2craft.stages.position import collision as collision_module
+from prompt2craft.stages.position.collision import CollisionCheck
+from prompt2craft.stages.position.contacts import ContactsCheck
+from prompt2craft.stages.position.kernel import get_kernel
+from prompt2craft.stages.position.placement import place
+from prompt2craft.stages.position.shapes import PartShapes, aabb_overlap
+from prompt2craft.stages.validation import ValidationContext
 
 TOLERANCE_MM = 0.05
 TARGET_MS = {False: 5.0, True: 20.0}
@@ -202,7 +202,7 @@ def suggestions() -> None:
     import random
     import time
 
-    from prompt2craft.scene import object_key
+    from prompt2craft.model.scene import object_key
     from prompt2craft.suggest import close_matches
 
     rng = random.Random(0)
@@ -239,7 +239,7 @@ def main() -> int:
     kernel = get_kernel("manifold")
     collision, contacts = CollisionCheck(), ContactsCheck()
     try:
-        importlib.import_module("prompt2craft.position.connectivity")
+        importlib.import_module("prompt2craft.stages.position.connectivity")
         connectivity = p2c.validators.build("connectivity")
     except (ImportError, LookupError):
         connectivity = None
@@ -298,7 +298,7 @@ def main() -> int:
             f"{largest[3]:.3f} ms, target < {TARGET_MS[with_holes]:g} ms: {status}"
         )
     if connectivity is None:
-        print("connectivity: prompt2craft.position.connectivity not available, skipped")
+        print("connectivity: prompt2craft.stages.position.connectivity not available, skipped")
     if disagreements:
         print(f"{disagreements} craft(s) where coal and manifold disagree")
         return 1

@@ -22,7 +22,7 @@ from collections.abc import Callable
 from timing import median_ms
 
 import prompt2craft as p2c
-from prompt2craft.plan.models import CraftPlan
+from prompt2craft.model.plan import CraftPlan
 
 
 def main() -> None:
@@ -71,8 +71,8 @@ def hostile_inputs(repeat: int) -> None:
     import zlib
 
     from prompt2craft.errors import ImageError, SceneError
-    from prompt2craft.image import encode_image
-    from prompt2craft.scene import parse_scene
+    from prompt2craft.model.scene import parse_scene
+    from prompt2craft.prompt.image import encode_image
 
     def png(width: int, height: int) -> bytes:
         def chunk(kind: bytes, body: bytes) -> bytes:

@@ -40,9 +40,9 @@ import time
 from collections.abc import Iterator
 
 import prompt2craft as p2c
-from prompt2craft.physics.model import build_model
-from prompt2craft.physics.simulation import Simulation
-from prompt2craft.physics.stage import run_function_test
+from prompt2craft.stages.physics.mujoco_model import build_model
+from prompt2craft.stages.physics.simulation import Simulation
+from prompt2craft.stages.physics.stage import run_function_test
 
 
 def _craft_and_data(category: str) -> tuple[object, object]:

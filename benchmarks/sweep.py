@@ -116,7 +116,7 @@ def main() -> None:
 
 
 def _request():  # type: ignore[no-untyped-def]
-    from prompt2craft.llm.base import LLMRequest
+    from prompt2craft.model.exchange import LLMRequest
 
     return LLMRequest(messages=({"role": "user", "content": "warm up"},))
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from prompt2craft.versions import PROMPT2CRAFT_VERSION as __version__
 
 _EXPORTS: dict[str, str] = {
     # errors
@@ -23,50 +23,50 @@ _EXPORTS: dict[str, str] = {
     "DuplicateRegistrationError": "prompt2craft.errors",
     "UnknownComponentError": "prompt2craft.errors",
     # reports
-    "Failure": "prompt2craft.reports",
-    "StageReport": "prompt2craft.reports",
+    "Failure": "prompt2craft.model.reports",
+    "StageReport": "prompt2craft.model.reports",
     # plan format
-    "CraftPlan": "prompt2craft.plan.models",
-    "Part": "prompt2craft.plan.models",
-    "Connection": "prompt2craft.plan.models",
-    "Modification": "prompt2craft.plan.models",
-    "Face": "prompt2craft.plan.models",
-    "CylinderAxis": "prompt2craft.plan.models",
-    "ContactType": "prompt2craft.plan.models",
-    "JointType": "prompt2craft.plan.models",
-    "plan_json_schema": "prompt2craft.plan.models",
-    "parse_plan": "prompt2craft.plan.parse",
-    "PlanResult": "prompt2craft.plan.parse",
-    "ParseLimits": "prompt2craft.plan.parse",
-    "DEFAULT_LIMITS": "prompt2craft.plan.parse",
-    "FORMAT_CODES": "prompt2craft.plan.parse",
+    "CraftPlan": "prompt2craft.model.plan",
+    "Part": "prompt2craft.model.plan",
+    "Connection": "prompt2craft.model.plan",
+    "Modification": "prompt2craft.model.plan",
+    "Face": "prompt2craft.model.plan",
+    "CylinderAxis": "prompt2craft.model.plan",
+    "ContactType": "prompt2craft.model.plan",
+    "JointType": "prompt2craft.model.plan",
+    "plan_json_schema": "prompt2craft.model.plan",
+    "parse_plan": "prompt2craft.stages.format.parse",
+    "PlanResult": "prompt2craft.stages.format.parse",
+    "ParseLimits": "prompt2craft.stages.format.limits",
+    "DEFAULT_LIMITS": "prompt2craft.stages.format.limits",
+    "FORMAT_CODES": "prompt2craft.stages.format.parse",
     # placement and the position stage
-    "Assembly": "prompt2craft.assembly",
-    "PosedPart": "prompt2craft.assembly",
-    "HoleCut": "prompt2craft.assembly",
-    "place": "prompt2craft.placement",
-    "PlacementSettings": "prompt2craft.placement",
-    "PlacementResult": "prompt2craft.placement",
-    "check_position": "prompt2craft.position.stage",
-    "PositionResult": "prompt2craft.position.stage",
-    "get_kernel": "prompt2craft.geometry.kernel",
-    "export_assembly": "prompt2craft.geometry.export",
-    "load_exported": "prompt2craft.geometry.export",
-    "GeometryKernel": "prompt2craft.geometry.kernel",
+    "Assembly": "prompt2craft.model.assembly",
+    "PosedPart": "prompt2craft.model.assembly",
+    "HoleCut": "prompt2craft.model.assembly",
+    "place": "prompt2craft.stages.position.placement",
+    "PlacementSettings": "prompt2craft.stages.position.placement",
+    "PlacementResult": "prompt2craft.stages.position.placement",
+    "check_position": "prompt2craft.stages.position.stage",
+    "PositionResult": "prompt2craft.stages.position.stage",
+    "get_kernel": "prompt2craft.stages.position.kernel",
+    "export_assembly": "prompt2craft.pipeline.export",
+    "load_exported": "prompt2craft.pipeline.export",
+    "GeometryKernel": "prompt2craft.stages.position.kernel",
     # physics
-    "PhysicsSettings": "prompt2craft.physics.settings",
-    "build_model": "prompt2craft.physics.model",
-    "export_mjcf": "prompt2craft.physics.model",
-    "render_png": "prompt2craft.physics.render",
-    "RenderError": "prompt2craft.physics.render",
-    "CraftModelError": "prompt2craft.physics.model",
-    "FunctionTest": "prompt2craft.physics.function_test",
-    "FunctionResult": "prompt2craft.physics.stage",
-    "Outcome": "prompt2craft.physics.function_test",
-    "Simulation": "prompt2craft.physics.simulation",
-    "FailureLimits": "prompt2craft.physics.simulation",
-    "function_test": "prompt2craft.physics.function_test",
-    "run_function_test": "prompt2craft.physics.stage",
+    "PhysicsSettings": "prompt2craft.stages.physics.settings",
+    "build_model": "prompt2craft.stages.physics.mujoco_model",
+    "export_mjcf": "prompt2craft.stages.physics.mujoco_model",
+    "render_png": "prompt2craft.stages.physics.render",
+    "RenderError": "prompt2craft.errors",
+    "CraftModelError": "prompt2craft.errors",
+    "FunctionTest": "prompt2craft.stages.physics.functions.base",
+    "FunctionResult": "prompt2craft.model.reports",
+    "Outcome": "prompt2craft.stages.physics.functions.base",
+    "Simulation": "prompt2craft.stages.physics.simulation",
+    "FailureLimits": "prompt2craft.stages.physics.simulation",
+    "function_test": "prompt2craft.stages.physics.functions.base",
+    "run_function_test": "prompt2craft.stages.physics.stage",
     # evaluation
     "shape_similarity": "prompt2craft.evaluation.metrics",
     "craft_similarity": "prompt2craft.evaluation.metrics",
@@ -78,54 +78,54 @@ _EXPORTS: dict[str, str] = {
     "SweepResult": "prompt2craft.evaluation.sweep",
     "report": "prompt2craft.evaluation.report",
     "Report": "prompt2craft.evaluation.report",
-    "MeshError": "prompt2craft.evaluation.metrics",
+    "MeshError": "prompt2craft.errors",
     # scene and categories
-    "Scene": "prompt2craft.scene",
-    "CuboidObject": "prompt2craft.scene",
-    "CylinderObject": "prompt2craft.scene",
-    "default_scene": "prompt2craft.scene",
-    "load_scene": "prompt2craft.scene",
-    "Category": "prompt2craft.category",
-    "Heuristics": "prompt2craft.category",
-    "get_category": "prompt2craft.category",
-    "load_category": "prompt2craft.category",
-    "register_category": "prompt2craft.category",
+    "Scene": "prompt2craft.model.scene",
+    "CuboidObject": "prompt2craft.model.scene",
+    "CylinderObject": "prompt2craft.model.scene",
+    "default_scene": "prompt2craft.model.scene",
+    "load_scene": "prompt2craft.model.scene",
+    "Category": "prompt2craft.model.category",
+    "Heuristics": "prompt2craft.model.category",
+    "get_category": "prompt2craft.model.category",
+    "load_category": "prompt2craft.model.category",
+    "register_category": "prompt2craft.model.category",
     # prompts and LLM backends
-    "build_prompt": "prompt2craft.prompt",
-    "Prompt": "prompt2craft.prompt",
-    "PromptTemplates": "prompt2craft.prompt",
-    "encode_image": "prompt2craft.image",
-    "EncodedImage": "prompt2craft.image",
-    "LLMRequest": "prompt2craft.llm.base",
-    "LLMResponse": "prompt2craft.llm.base",
+    "build_prompt": "prompt2craft.prompt.build",
+    "Prompt": "prompt2craft.prompt.build",
+    "PromptTemplates": "prompt2craft.prompt.build",
+    "encode_image": "prompt2craft.prompt.image",
+    "EncodedImage": "prompt2craft.prompt.image",
+    "LLMRequest": "prompt2craft.model.exchange",
+    "LLMResponse": "prompt2craft.model.exchange",
     "LLMBackend": "prompt2craft.llm.base",
     "get_backend": "prompt2craft.llm",
     # the pipeline
     "Pipeline": "prompt2craft.pipeline.pipeline",
     "CraftResult": "prompt2craft.pipeline.result",
     "Attempt": "prompt2craft.pipeline.result",
-    "Verdict": "prompt2craft.pipeline.verdict",
-    "Judge": "prompt2craft.pipeline.judge",
-    "judge": "prompt2craft.pipeline.judge",
+    "Verdict": "prompt2craft.model.verdict",
+    "Judge": "prompt2craft.stages.judge",
+    "judge": "prompt2craft.stages.judge",
     "Strategy": "prompt2craft.pipeline.strategies",
     "Turn": "prompt2craft.pipeline.strategies",
     "CachedBackend": "prompt2craft.pipeline.cache",
     "repair": "prompt2craft.pipeline.repair",
     "RepairResult": "prompt2craft.pipeline.repair",
     # validation and registries
-    "Validator": "prompt2craft.validation",
-    "ValidationContext": "prompt2craft.validation",
-    "run_validators": "prompt2craft.validation",
-    "DEFAULT_VALIDATORS": "prompt2craft.validation",
+    "Validator": "prompt2craft.stages.validation",
+    "ValidationContext": "prompt2craft.stages.validation",
+    "run_validators": "prompt2craft.stages.validation",
+    "DEFAULT_VALIDATORS": "prompt2craft.stages.validation",
     "to_config": "prompt2craft.registry",
     "Registry": "prompt2craft.registry",
-    "llm_backends": "prompt2craft.registry",
-    "geometry_kernels": "prompt2craft.registry",
-    "validators": "prompt2craft.registry",
-    "function_tests": "prompt2craft.registry",
-    "strategies": "prompt2craft.registry",
-    "categories": "prompt2craft.registry",
-    "part_generators": "prompt2craft.registry",
+    "llm_backends": "prompt2craft.llm.base",
+    "geometry_kernels": "prompt2craft.stages.position.kernel",
+    "validators": "prompt2craft.stages.validation",
+    "function_tests": "prompt2craft.stages.physics.functions.base",
+    "strategies": "prompt2craft.pipeline.strategies",
+    "categories": "prompt2craft.model.category",
+    "part_generators": "prompt2craft.evaluation.baseline",
     "baseline": "prompt2craft.evaluation.baseline",
     "BaselineResult": "prompt2craft.evaluation.baseline",
 }
@@ -147,52 +147,39 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
-    from prompt2craft.assembly import Assembly, HoleCut, PosedPart
-    from prompt2craft.category import (
-        Category,
-        Heuristics,
-        get_category,
-        load_category,
-        register_category,
-    )
     from prompt2craft.errors import (
         CategoryError,
         ConfigurationError,
+        CraftModelError,
         DuplicateRegistrationError,
         ImageError,
         LLMError,
+        MeshError,
         Prompt2CraftError,
         RegistryError,
+        RenderError,
         SceneError,
         UnknownComponentError,
     )
     from prompt2craft.evaluation.metrics import (
-        MeshError,
         SimilarityResult,
         craft_similarity,
         load_mesh,
         shape_similarity,
     )
-    from prompt2craft.geometry.export import export_assembly, load_exported
-    from prompt2craft.geometry.kernel import GeometryKernel, get_kernel
-    from prompt2craft.image import EncodedImage, encode_image
     from prompt2craft.llm import get_backend
-    from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
-    from prompt2craft.physics.function_test import FunctionTest, Outcome, function_test
-    from prompt2craft.physics.model import CraftModelError, build_model, export_mjcf
-    from prompt2craft.physics.render import RenderError, render_png
-    from prompt2craft.physics.settings import PhysicsSettings
-    from prompt2craft.physics.simulation import FailureLimits, Simulation
-    from prompt2craft.physics.stage import FunctionResult, run_function_test
-    from prompt2craft.pipeline.cache import CachedBackend
-    from prompt2craft.pipeline.judge import Judge, judge
-    from prompt2craft.pipeline.pipeline import Pipeline
-    from prompt2craft.pipeline.repair import RepairResult, repair
-    from prompt2craft.pipeline.result import Attempt, CraftResult
-    from prompt2craft.pipeline.strategies import Strategy, Turn
-    from prompt2craft.pipeline.verdict import Verdict
-    from prompt2craft.placement import PlacementResult, PlacementSettings, place
-    from prompt2craft.plan.models import (
+    from prompt2craft.llm.base import LLMBackend, llm_backends
+    from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart
+    from prompt2craft.model.category import (
+        Category,
+        Heuristics,
+        categories,
+        get_category,
+        load_category,
+        register_category,
+    )
+    from prompt2craft.model.exchange import LLMRequest, LLMResponse
+    from prompt2craft.model.plan import (
         Connection,
         ContactType,
         CraftPlan,
@@ -203,30 +190,45 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
         Part,
         plan_json_schema,
     )
-    from prompt2craft.plan.parse import (
-        DEFAULT_LIMITS,
-        FORMAT_CODES,
-        ParseLimits,
-        PlanResult,
-        parse_plan,
+    from prompt2craft.model.reports import Failure, FunctionResult, StageReport
+    from prompt2craft.model.scene import (
+        CuboidObject,
+        CylinderObject,
+        Scene,
+        default_scene,
+        load_scene,
     )
-    from prompt2craft.position.stage import PositionResult, check_position
-    from prompt2craft.prompt import Prompt, PromptTemplates, build_prompt
-    from prompt2craft.registry import (
-        Registry,
-        categories,
+    from prompt2craft.model.verdict import Verdict
+    from prompt2craft.pipeline.cache import CachedBackend
+    from prompt2craft.pipeline.export import export_assembly, load_exported
+    from prompt2craft.pipeline.pipeline import Pipeline
+    from prompt2craft.pipeline.repair import RepairResult, repair
+    from prompt2craft.pipeline.result import Attempt, CraftResult
+    from prompt2craft.pipeline.strategies import Strategy, Turn, strategies
+    from prompt2craft.prompt.build import Prompt, PromptTemplates, build_prompt
+    from prompt2craft.prompt.image import EncodedImage, encode_image
+    from prompt2craft.registry import Registry, to_config
+    from prompt2craft.stages.format.limits import DEFAULT_LIMITS, ParseLimits
+    from prompt2craft.stages.format.parse import FORMAT_CODES, PlanResult, parse_plan
+    from prompt2craft.stages.judge import Judge, judge
+    from prompt2craft.stages.physics.functions.base import (
+        FunctionTest,
+        Outcome,
+        function_test,
         function_tests,
-        geometry_kernels,
-        llm_backends,
-        strategies,
-        to_config,
-        validators,
     )
-    from prompt2craft.reports import Failure, StageReport
-    from prompt2craft.scene import CuboidObject, CylinderObject, Scene, default_scene, load_scene
-    from prompt2craft.validation import (
+    from prompt2craft.stages.physics.mujoco_model import build_model, export_mjcf
+    from prompt2craft.stages.physics.render import render_png
+    from prompt2craft.stages.physics.settings import PhysicsSettings
+    from prompt2craft.stages.physics.simulation import FailureLimits, Simulation
+    from prompt2craft.stages.physics.stage import run_function_test
+    from prompt2craft.stages.position.kernel import GeometryKernel, geometry_kernels, get_kernel
+    from prompt2craft.stages.position.placement import PlacementResult, PlacementSettings, place
+    from prompt2craft.stages.position.stage import PositionResult, check_position
+    from prompt2craft.stages.validation import (
         DEFAULT_VALIDATORS,
         ValidationContext,
         Validator,
         run_validators,
+        validators,
     )

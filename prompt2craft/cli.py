@@ -18,11 +18,11 @@ from prompt2craft.errors import (
 )
 
 if TYPE_CHECKING:  # the CLI imports the library lazily, inside each subcommand
-    from prompt2craft.category import Category
+    from prompt2craft.model.category import Category
+    from prompt2craft.model.scene import Scene
+    from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.pipeline import Pipeline
     from prompt2craft.pipeline.result import Attempt, CraftResult
-    from prompt2craft.pipeline.verdict import Verdict
-    from prompt2craft.scene import Scene
 
 PROG = "prompt2craft"
 SCENE_HELP = "scene file (.toml or .json); the default scene if omitted"
@@ -72,7 +72,7 @@ def _print_json(data: Any) -> None:
 
 def _load_scene(path: str | None) -> Scene:
     """The scene from ``--scene PATH``, or the default scene."""
-    from prompt2craft.scene import default_scene, load_scene
+    from prompt2craft.model.scene import default_scene, load_scene
 
     if path is None:
         return default_scene()
@@ -87,7 +87,7 @@ def _load_scene(path: str | None) -> Scene:
 
 def _get_category(name: str) -> Category:
     """The registered category; an unknown name raises ``UnknownComponentError`` (did you mean)."""
-    from prompt2craft.registry import categories
+    from prompt2craft.model.category import categories
 
     return categories.get(name)
 
@@ -147,7 +147,7 @@ _positive = _whole(1)
 
 def _pixels(value: str) -> int:
     """``--width`` / ``--height``: 1 to ``MAX_RENDER_SIDE_PX`` pixels."""
-    from prompt2craft.physics.render import MAX_RENDER_SIDE_PX
+    from prompt2craft.stages.physics.render import MAX_RENDER_SIDE_PX
 
     try:
         number = int(value)
@@ -165,7 +165,7 @@ def _pixels(value: str) -> int:
 
 def _judge_file(args: argparse.Namespace, *, function: str | None = None) -> Verdict:
     """Read ``args.file`` and judge it (format, position, and physics when a test is named)."""
-    from prompt2craft.pipeline.judge import judge
+    from prompt2craft.stages.judge import judge
 
     test = _function_name(function)
     data = _read_input(args.file)
@@ -246,7 +246,7 @@ def _function_name(name: str | None) -> str | None:
     """A registered function test name, checked before any work (did-you-mean on a typo)."""
     if name is None:
         return None
-    from prompt2craft.registry import function_tests
+    from prompt2craft.stages.physics.functions.base import function_tests
 
     return function_tests.entry(name).name
 
@@ -267,7 +267,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     """``prompt2craft render``: validate, place and draw the craft to a PNG (offscreen)."""
     from prompt2craft.files import write_atomic
-    from prompt2craft.physics.render import check_png_target, check_render_size, render_png
+    from prompt2craft.stages.physics.render import check_png_target, check_render_size, render_png
 
     out = Path(args.out)
     check_render_size(args.width, args.height)  # before any work: a bad --out or size fails fast
@@ -414,7 +414,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     """``prompt2craft export``: validate a plan or answer, then write its assembly to a file."""
     from prompt2craft.files import check_target
-    from prompt2craft.geometry.export import export_assembly, export_format
+    from prompt2craft.pipeline.export import export_assembly, export_format
 
     out = Path(args.out)
     check_target(out)  # before any work: a bad --out fails fast
@@ -433,7 +433,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         return EXIT_INVALID
     if fmt == "mjcf":
         from prompt2craft.files import write_text_atomic
-        from prompt2craft.physics.model import build_model
+        from prompt2craft.stages.physics.mujoco_model import build_model
 
         path = write_text_atomic(out, build_model(verdict.assembly).to_xml())
     else:
@@ -510,7 +510,7 @@ def cmd_similarity(args: argparse.Namespace) -> int:
 
 def cmd_categories(args: argparse.Namespace) -> int:
     """``prompt2craft categories``."""
-    from prompt2craft.registry import categories
+    from prompt2craft.model.category import categories
 
     rows = [
         {
@@ -566,7 +566,7 @@ def cmd_scene(args: argparse.Namespace) -> int:
 
 def cmd_schema(args: argparse.Namespace) -> int:
     """``prompt2craft schema``."""
-    from prompt2craft.plan.models import plan_json_schema
+    from prompt2craft.model.plan import plan_json_schema
 
     _write_output(json.dumps(plan_json_schema(), indent=2), args.out)
     return EXIT_OK
@@ -575,7 +575,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 def cmd_prompt(args: argparse.Namespace) -> int:
     """``prompt2craft prompt``."""
     category = _get_category(args.category)  # unknown names fail first, with "did you mean"
-    from prompt2craft.prompt import build_prompt
+    from prompt2craft.prompt.build import build_prompt
 
     scene = _load_scene(args.scene) if args.scene is not None else None
     image = Path(args.image) if args.image is not None else None

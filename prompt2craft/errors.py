@@ -95,6 +95,38 @@ class InternalError(Prompt2CraftError, RuntimeError):
     # so ``component`` survives pickling to and from process and Dask workers (tested).
 
 
+class DatasetError(ConfigurationError):
+    """A manifest or dataset folder that cannot be used; the message names the row and column."""
+
+
+class MeshError(Prompt2CraftError, ValueError):
+    """A mesh cannot be used for evaluation: missing or unreadable file, unknown format, no faces,
+    zero area, non-finite vertices or a degenerate bounding box."""
+
+
+class RunLogError(ConfigurationError):
+    """A run log that cannot be read or does not belong to this sweep."""
+
+
+class SweepAborted(Prompt2CraftError, RuntimeError):
+    """Too many trials of a sweep failed (``LLMError`` or ``InternalError``): it stopped (see
+    ``max_error_rate``); the run log keeps every finished trial and a resume goes on."""
+
+
+class CraftModelError(Prompt2CraftError, ValueError):
+    """An assembly cannot be turned into a MuJoCo model by a documented rule (the message names
+    the part and why): a hole layout ``decomposable`` refuses, or no parts at all."""
+
+
+class RenderError(Prompt2CraftError, RuntimeError):
+    """No OpenGL backend could render offscreen (the message says what was tried and the fix)."""
+
+
+class RenderInternalError(RenderError, InternalError):
+    """The OpenGL context was created but drawing a frame failed: not a setup problem that a
+    package fixes, so an ``InternalError`` too (``component`` names the backend)."""
+
+
 MAX_DETAIL_CHARS = 400
 """The most characters of the original exception's message kept in an ``InternalError``."""
 

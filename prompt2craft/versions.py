@@ -6,6 +6,9 @@ import platform
 from collections.abc import Iterable, Mapping
 from importlib import metadata
 
+PROMPT2CRAFT_VERSION = "0.1.0"
+"""This release (``prompt2craft.__version__``; the same as ``version`` in pyproject.toml)."""
+
 PACKAGES = ("prompt2craft", "mujoco", "manifold3d", "coal", "numpy", "trimesh", "litellm")
 """The packages ``versions()`` reports: the library and the engines behind a verdict (a physics
 verdict can change with MuJoCo, a collision or a hole with coal and manifold3d)."""

@@ -2,7 +2,7 @@
 
 import os
 
-from prompt2craft.physics.render import configure_gl
+from prompt2craft.stages.physics.render import configure_gl
 
 # The network guard: a test can reach an LLM only on the loopback server it starts itself.
 os.environ.setdefault("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")

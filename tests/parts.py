@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from prompt2craft.assembly import Assembly, HoleCut, PosedPart
-from prompt2craft.category import get_category
-from prompt2craft.scene import default_scene
-from prompt2craft.validation import ValidationContext
+from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart
+from prompt2craft.model.category import get_category
+from prompt2craft.model.scene import default_scene
+from prompt2craft.stages.validation import ValidationContext
 
 Vec = tuple[float, float, float]
 

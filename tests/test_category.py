@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 import prompt2craft as p2c
-from prompt2craft.category import load_category, register_category
 from prompt2craft.errors import CategoryError, DuplicateRegistrationError
+from prompt2craft.model.category import load_category, register_category
 
 PAPER_FUNCTIONS = {
     "hammer": "hit",
@@ -147,9 +147,9 @@ def test_bad_category_file_names_file_and_fields(tmp_path: Path) -> None:
 
 
 def test_adapt_template_rule() -> None:
-    from prompt2craft.category import adapt_template, dimension_distance, nearest_object
     from prompt2craft.errors import ConfigurationError
-    from prompt2craft.scene import CuboidObject, CylinderObject, Scene, default_scene
+    from prompt2craft.model.category import adapt_template, dimension_distance, nearest_object
+    from prompt2craft.model.scene import CuboidObject, CylinderObject, Scene, default_scene
 
     block = default_scene()["block_100x30x30"]
     near = CuboidObject(name="near", size_mm=(30, 100, 30))  # same dimensions, permuted

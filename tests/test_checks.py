@@ -6,14 +6,13 @@ from typing import Any
 
 import pytest
 
-from prompt2craft.plan.checks import FunctionPartsCheck, ReferencesCheck, SceneFitCheck
-from prompt2craft.plan.models import CraftPlan
-from prompt2craft.plan.parse import FORMAT_CODES
-from prompt2craft.registry import validators
-from prompt2craft.reports import StageReport
-from prompt2craft.scene import Scene, default_scene, object_key
+from prompt2craft.model.plan import CraftPlan
+from prompt2craft.model.reports import StageReport
+from prompt2craft.model.scene import Scene, default_scene, object_key
+from prompt2craft.stages.format.checks import FunctionPartsCheck, ReferencesCheck, SceneFitCheck
+from prompt2craft.stages.format.parse import FORMAT_CODES
+from prompt2craft.stages.validation import ValidationContext, Validator, run_validators, validators
 from prompt2craft.suggest import close_matches
-from prompt2craft.validation import ValidationContext, Validator, run_validators
 
 BUILTIN = ("references.v1", "scene_fit.v1", "function_parts.v1")
 

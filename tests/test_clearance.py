@@ -6,10 +6,10 @@ import pytest
 from parts import box, position_context, rod
 
 import prompt2craft as p2c
-from prompt2craft.assembly import Assembly, AssemblyConnection
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.plan.models import ContactType, Face
-from prompt2craft.position.clearance import ClearanceCheck
+from prompt2craft.model.assembly import Assembly, AssemblyConnection
+from prompt2craft.model.plan import ContactType, Face
+from prompt2craft.stages.position.clearance import ClearanceCheck
 
 
 def joined(first: str, second: str) -> AssemblyConnection:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from prompt2craft.cli import main
-from prompt2craft.registry import categories
+from prompt2craft.model.category import categories
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples" / "responses"
@@ -342,7 +342,7 @@ def test_scene_from_a_file(capsys: pytest.CaptureFixture[str], small_scene: Path
 
 
 def test_schema_is_the_plan_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
-    from prompt2craft.plan.models import plan_json_schema
+    from prompt2craft.model.plan import plan_json_schema
 
     code, out, _ = run(capsys, "schema")
     assert code == 0
@@ -519,7 +519,7 @@ def test_generate_with_a_config_file_and_flags(
 def test_generate_internal_error_is_exit_70_without_a_traceback(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    from prompt2craft.registry import llm_backends
+    from prompt2craft.llm.base import llm_backends
 
     class Broken:
         def complete(self, request: object) -> object:
@@ -544,7 +544,7 @@ def test_validate_runs_the_position_stage(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     """A well-formed plan whose shelf is wider than the gap fails placement, with exit 1."""
-    from prompt2craft.category import get_category
+    from prompt2craft.model.category import get_category
 
     parts = json.loads(get_category("bookshelf").template_json())
     parts[3]["Available_obj"], parts[3]["Orientation"] = "plank_200x40x10", [40, 200, 10]
@@ -575,7 +575,7 @@ def test_validate_json_includes_the_assembly(
 def test_export_writes_a_glb_with_every_part(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
-    from prompt2craft.geometry.export import load_exported
+    from prompt2craft.pipeline.export import load_exported
 
     plan = tmp_path / "bus.json"
     assert run(capsys, "template", "bus", "--out", str(plan))[0] == 0
@@ -641,7 +641,7 @@ def test_export_mjcf_loads_in_mujoco(
 def test_render_writes_a_png(
     capsys: pytest.CaptureFixture[str], hammer_plan: Path, tmp_path: Path
 ) -> None:
-    from prompt2craft.physics.render import RenderError
+    from prompt2craft.errors import RenderError
 
     out = tmp_path / "hammer.png"
     try:

@@ -9,17 +9,16 @@ from typing import Any
 import pytest
 from parts import Vec, box, position_context, rod
 
-from prompt2craft.assembly import Assembly, HoleCut, PosedPart
-from prompt2craft.category import get_category
 from prompt2craft.errors import ConfigurationError, InternalError
-from prompt2craft.placement import place
-from prompt2craft.plan.models import CraftPlan, Face
-from prompt2craft.position import collision
-from prompt2craft.position.collision import CollisionCheck
-from prompt2craft.registry import categories, validators
-from prompt2craft.reports import StageReport
-from prompt2craft.scene import default_scene
-from prompt2craft.validation import ValidationContext
+from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart
+from prompt2craft.model.category import categories, get_category
+from prompt2craft.model.plan import CraftPlan, Face
+from prompt2craft.model.reports import StageReport
+from prompt2craft.model.scene import default_scene
+from prompt2craft.stages.position import collision
+from prompt2craft.stages.position.collision import CollisionCheck
+from prompt2craft.stages.position.placement import place
+from prompt2craft.stages.validation import ValidationContext, validators
 
 SQRT2 = math.sqrt(2)
 

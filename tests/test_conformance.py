@@ -10,12 +10,24 @@ from loopback_llm import LoopbackLLM, Reply, loopback_server_fixture
 from parts import box, position_context
 
 import prompt2craft as p2c
-from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
-from prompt2craft.category import FUNCTIONS
-from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
-from prompt2craft.placement import place
-from prompt2craft.registry import ALL_REGISTRIES, PLAIN_NAME, VERSIONED_NAME, Registry
-from prompt2craft.validation import ValidationContext
+from prompt2craft.llm.base import LLMBackend
+from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
+from prompt2craft.model.category import FUNCTIONS
+from prompt2craft.model.exchange import LLMRequest, LLMResponse
+from prompt2craft.registry import PLAIN_NAME, VERSIONED_NAME, Registry
+from prompt2craft.stages.position.placement import place
+from prompt2craft.stages.validation import ValidationContext
+
+REGISTRY_NAMES = (
+    "llm_backends",
+    "geometry_kernels",
+    "validators",
+    "function_tests",
+    "strategies",
+    "categories",
+    "part_generators",
+)
+ALL_REGISTRIES: tuple[Registry[object], ...] = tuple(getattr(p2c, name) for name in REGISTRY_NAMES)
 
 ALL_ENTRIES = [
     pytest.param(registry, name, id=f"{registry.kind}:{name}")
@@ -144,7 +156,7 @@ def test_validator_passes_every_shipped_template(name: str) -> None:
 
 @pytest.mark.parametrize("name", entries(p2c.validators))
 def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> None:
-    from prompt2craft.plan.parse import FORMAT_CODES
+    from prompt2craft.stages.format.parse import FORMAT_CODES
 
     # an advisory validator (warnings by default) is judged in its failing mode
     advisory = getattr(p2c.validators.get(name), "advisory", False)
@@ -165,9 +177,9 @@ def test_validator_codes_belong_to_its_stage_and_are_documented(name: str) -> No
 
 @pytest.mark.parametrize("name", entries(p2c.function_tests))
 def test_function_test_is_complete_and_passes_its_templates(name: str) -> None:
-    from prompt2craft.physics.function_test import FunctionTest
-    from prompt2craft.physics.stage import run_function_test
     from prompt2craft.registry import split_version
+    from prompt2craft.stages.physics.functions.base import FunctionTest
+    from prompt2craft.stages.physics.stage import run_function_test
 
     test = p2c.function_tests.build(name)
     assert isinstance(test, FunctionTest) and issubclass(p2c.function_tests.get(name), FunctionTest)

@@ -7,15 +7,14 @@ import math
 import pytest
 from parts import Vec, box, position_context, rod
 
-from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
-from prompt2craft.category import get_category
-from prompt2craft.placement import place
-from prompt2craft.plan.models import ContactType, CraftPlan, Face
-from prompt2craft.position.contacts import ContactsCheck
-from prompt2craft.registry import categories, validators
-from prompt2craft.reports import StageReport
-from prompt2craft.scene import default_scene
-from prompt2craft.validation import ValidationContext
+from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
+from prompt2craft.model.category import categories, get_category
+from prompt2craft.model.plan import ContactType, CraftPlan, Face
+from prompt2craft.model.reports import StageReport
+from prompt2craft.model.scene import default_scene
+from prompt2craft.stages.position.contacts import ContactsCheck
+from prompt2craft.stages.position.placement import place
+from prompt2craft.stages.validation import ValidationContext, validators
 
 
 def pin(

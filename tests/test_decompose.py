@@ -9,12 +9,12 @@ import pytest
 from manifold3d import Manifold, OpType
 from scipy.spatial import ConvexHull
 
-from prompt2craft.assembly import HoleCut, PosedPart
-from prompt2craft.category import get_category
-from prompt2craft.geometry.manifold_kernel import ManifoldKernel
-from prompt2craft.physics.decompose import convex_pieces, decomposable
-from prompt2craft.placement import place
-from prompt2craft.plan.models import Face
+from prompt2craft.model.assembly import HoleCut, PosedPart
+from prompt2craft.model.category import get_category
+from prompt2craft.model.plan import Face
+from prompt2craft.stages.physics.decompose import convex_pieces, decomposable
+from prompt2craft.stages.position.manifold_kernel import ManifoldKernel
+from prompt2craft.stages.position.placement import place
 
 SEGMENTS = 24
 TEMPLATE_PARTS = {

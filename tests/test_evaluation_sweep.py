@@ -26,10 +26,11 @@ from loopback_llm import (
 
 import prompt2craft as p2c
 from prompt2craft.cli import main
-from prompt2craft.evaluation.dataset import DatasetError, image_id, load_dataset
+from prompt2craft.errors import DatasetError, SweepAborted
+from prompt2craft.evaluation.dataset import image_id, load_dataset
 from prompt2craft.evaluation.report import report, write_report
 from prompt2craft.evaluation.runlog import RunLog, read_records
-from prompt2craft.evaluation.sweep import SweepAborted, sweep
+from prompt2craft.evaluation.sweep import sweep
 
 __all__ = ["loopback_llm_fixture", "loopback_server_fixture"]
 
@@ -469,16 +470,16 @@ def test_prompts_are_built_once_per_image_and_off_the_event_loop(
 ) -> None:
     import threading
 
-    import prompt2craft.prompt
+    import prompt2craft.prompt.build
 
-    original = prompt2craft.prompt.build_prompt
+    original = prompt2craft.prompt.build.build_prompt
     threads: list[str] = []
 
     def recording(*args: object, **kwargs: object) -> object:
         threads.append(threading.current_thread().name)
         return original(*args, **kwargs)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(prompt2craft.prompt, "build_prompt", recording)
+    monkeypatch.setattr(prompt2craft.prompt.build, "build_prompt", recording)
     manifest = make_manifest(tmp_path)
     with concurrent.futures.ThreadPoolExecutor(2) as pool:
         result = sweep(pipelines(), manifest, out=tmp_path / "run", executor=pool)

@@ -105,7 +105,7 @@ def test_table2_baseline_column_from_part_meshes(tmp_path: Path) -> None:
 
 
 def test_parts_column_is_checked_and_optional_in_records(tmp_path: Path) -> None:
-    from prompt2craft.evaluation.dataset import DatasetError
+    from prompt2craft.errors import DatasetError
 
     (tmp_path / "a.png").write_bytes((IMAGES / "table.png").read_bytes())
     (tmp_path / "m.csv").write_text("image,category,parts\na.png,table,missing.glb\n")

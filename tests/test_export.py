@@ -17,10 +17,10 @@ import pytest
 import trimesh
 
 from prompt2craft import files
-from prompt2craft.assembly import Assembly, PosedPart
-from prompt2craft.category import get_category
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.geometry.export import (
+from prompt2craft.model.assembly import Assembly, PosedPart
+from prompt2craft.model.category import categories, get_category
+from prompt2craft.pipeline.export import (
     EXPORT_FORMATS,
     FUNCTION_COLOR,
     export_assembly,
@@ -29,9 +29,8 @@ from prompt2craft.geometry.export import (
     part_colors,
     part_type,
 )
-from prompt2craft.geometry.manifold_kernel import ManifoldKernel
-from prompt2craft.placement import place
-from prompt2craft.registry import categories
+from prompt2craft.stages.position.manifold_kernel import ManifoldKernel
+from prompt2craft.stages.position.placement import place
 
 CATEGORIES = categories.names()
 KERNEL = ManifoldKernel()
@@ -324,7 +323,7 @@ def test_written_file_has_ordinary_permissions(tmp_path: Path) -> None:
 
 def test_module_import_is_light() -> None:
     code = (
-        "import sys, prompt2craft.geometry.export\n"
+        "import sys, prompt2craft.pipeline.export\n"
         "print(sorted(m for m in ('trimesh', 'manifold3d', 'numpy') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -463,8 +462,8 @@ def test_glb_export_does_not_import_trimesh(tmp_path: Path) -> None:
     source.write_text(assembly_of("bus").to_json(), "utf-8")
     code = (
         "import sys\nfrom pathlib import Path\n"
-        "from prompt2craft.assembly import Assembly\n"
-        "from prompt2craft.geometry.export import export_assembly\n"
+        "from prompt2craft.model.assembly import Assembly\n"
+        "from prompt2craft.pipeline.export import export_assembly\n"
         f"assembly = Assembly.model_validate_json(Path({str(source)!r}).read_text())\n"
         f"for name in ('x.glb', 'x.gltf', 'x.obj'):\n"
         f"    export_assembly(assembly, Path({str(tmp_path)!r}) / name)\n"

@@ -18,7 +18,7 @@ REPO = Path(__file__).resolve().parents[1]
 # from sys.modules and failed on ``MjSpec``.
 _RACE = """
 import sys, threading, time
-from prompt2craft.physics.mujoco_import import import_mujoco
+from prompt2craft.stages.physics.mujoco_import import import_mujoco
 
 errors = []
 

@@ -19,11 +19,11 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, RegistryError
-from prompt2craft.physics.function_test import FunctionTest, Outcome, function_test
-from prompt2craft.physics.rolling import RollingTest
-from prompt2craft.physics.simulation import Simulation
-from prompt2craft.physics.stage import run_function_test
 from prompt2craft.registry import to_config
+from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_test
+from prompt2craft.stages.physics.functions.rolling import RollingTest
+from prompt2craft.stages.physics.simulation import Simulation
+from prompt2craft.stages.physics.stage import run_function_test
 
 CATEGORIES = sorted(p2c.categories.names())
 

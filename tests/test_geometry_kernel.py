@@ -13,8 +13,8 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import InternalError
-from prompt2craft.geometry import manifold_kernel
-from prompt2craft.geometry.manifold_kernel import ManifoldKernel, cylinder_segments_keyword
+from prompt2craft.stages.position import manifold_kernel
+from prompt2craft.stages.position.manifold_kernel import ManifoldKernel, cylinder_segments_keyword
 
 
 def test_the_keyword_follows_the_installed_major() -> None:

@@ -25,7 +25,7 @@ import pytest
 from prompt2craft import files
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError, ImageError, SceneError
-from prompt2craft.registry import categories
+from prompt2craft.model.category import categories
 
 REPO = Path(__file__).resolve().parents[1]
 NO_FIFO = not hasattr(os, "mkfifo")
@@ -187,8 +187,8 @@ def test_validate_dev_zero_and_dev_null_are_refused_as_devices(
 def test_files_over_the_limits_are_refused_before_they_are_read(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, plan: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from prompt2craft.image import MAX_IMAGE_FILE_BYTES
-    from prompt2craft.scene import MAX_SCENE_FILE_BYTES
+    from prompt2craft.model.scene import MAX_SCENE_FILE_BYTES
+    from prompt2craft.prompt.image import MAX_IMAGE_FILE_BYTES
 
     reads: list[int] = []
     real_read = os.read
@@ -248,7 +248,7 @@ def _scene_error(text: str, fmt: str = "toml", *, unparsed: bool = False) -> str
     """The message of the ``SceneError`` of ``text``. ``unparsed``: refused by the cheap scan
     before any parser sees the text (the recursive parsers took 22 s and 6 GB on such text;
     ``benchmarks/parse_plan.py`` times the refusals)."""
-    from prompt2craft import scene
+    from prompt2craft.model import scene
 
     def parser(text: str) -> object:
         raise Reached("the text reached the JSON/TOML parser")
@@ -291,7 +291,7 @@ def test_a_long_dotted_toml_key_is_refused_at_once() -> None:
 
 
 def test_brackets_and_dots_inside_strings_and_comments_are_text() -> None:
-    from prompt2craft.scene import parse_scene
+    from prompt2craft.model.scene import parse_scene
 
     text = (
         f'description = "{"[" * 100}{"a." * 100}"  # {"{" * 100}\n'
@@ -333,7 +333,7 @@ def test_cylinder_sizes_must_be_numbers() -> None:
 
 
 def test_object_count_is_bounded_before_validation() -> None:
-    from prompt2craft.scene import MAX_SCENE_OBJECTS
+    from prompt2craft.model.scene import MAX_SCENE_OBJECTS
 
     entries = ",".join(
         f'{{name = "o{i}", shape = "cuboid", size_mm = [1, 1, 1]}}'
@@ -376,7 +376,7 @@ def test_extreme_aspect_ratios_are_refused_from_the_header(
 ) -> None:
     from PIL import Image, ImageFile
 
-    from prompt2craft.image import MAX_SIDE_PX, encode_image
+    from prompt2craft.prompt.image import MAX_SIDE_PX, encode_image
 
     def decoded(*args: object, **kwargs: object) -> None:
         raise Reached("the pixels were decoded or resized")
@@ -391,7 +391,7 @@ def test_extreme_aspect_ratios_are_refused_from_the_header(
 
 
 def test_a_wide_image_within_the_limits_is_downscaled_cheaply() -> None:
-    from prompt2craft.image import encode_image
+    from prompt2craft.prompt.image import encode_image
 
     grey_row = b"\0" + bytes(range(256)) * 128  # one row of 32,768 grey pixels
     encoded = encode_image(png_header(32_768, 1, grey_row, color=0))
@@ -405,7 +405,7 @@ def test_a_large_jpeg_is_decoded_at_reduced_scale(monkeypatch: pytest.MonkeyPatc
     import numpy as np
     from PIL import Image, JpegImagePlugin
 
-    from prompt2craft.image import encode_image
+    from prompt2craft.prompt.image import encode_image
 
     gradient = np.add.outer(np.arange(2400), np.arange(3200)) % 256
     buffer = io.BytesIO()
@@ -574,8 +574,8 @@ def test_a_suffix_that_contradicts_the_format_is_refused(
 
 
 def test_export_assembly_refuses_a_contradicting_suffix(tmp_path: Path) -> None:
-    from prompt2craft.geometry.export import export_assembly
-    from prompt2craft.placement import place
+    from prompt2craft.pipeline.export import export_assembly
+    from prompt2craft.stages.position.placement import place
 
     assembly = place(categories.get("truck").template).assembly
     assert assembly is not None
@@ -717,7 +717,7 @@ def test_a_bug_deep_in_judging_exits_70(
 ) -> None:
     import importlib
 
-    judge = importlib.import_module("prompt2craft.pipeline.judge")
+    judge = importlib.import_module("prompt2craft.stages.judge")
 
     def broken(self: object, *args: object, **kwargs: object) -> object:
         raise KeyError("deep")
@@ -756,7 +756,7 @@ def test_bad_option_values_are_usage_errors(
 
 
 def test_render_size_is_capped_by_memory_at_the_api() -> None:
-    from prompt2craft.physics.render import MAX_RENDER_PIXELS, check_render_size, render_png
+    from prompt2craft.stages.physics.render import MAX_RENDER_PIXELS, check_render_size, render_png
 
     check_render_size(4096, 3906)  # 15.99 Mpx: allowed
     with pytest.raises(ConfigurationError, match="more than the limit of 16,000,000"):

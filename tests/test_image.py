@@ -16,7 +16,7 @@ import pytest
 from PIL import Image
 
 from prompt2craft.errors import ConfigurationError, ImageError
-from prompt2craft.image import EncodedImage, encode_image
+from prompt2craft.prompt.image import EncodedImage, encode_image
 
 ALLOWED = "PNG, JPEG or WebP"
 
@@ -286,7 +286,7 @@ def test_decompression_bombs_are_refused_before_decoding(width: int, height: int
     assert "PNG image" in message
 
 
-@pytest.mark.parametrize("module", ["prompt2craft.image", "prompt2craft.prompt"])
+@pytest.mark.parametrize("module", ["prompt2craft.prompt.image", "prompt2craft.prompt.build"])
 def test_importing_does_not_load_pillow_or_numpy(module: str) -> None:
     code = (
         f"import json, sys, {module}\n"

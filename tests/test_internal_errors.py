@@ -27,12 +27,13 @@ from test_pipeline_robustness import hole_across_a_rod
 import prompt2craft as p2c
 from prompt2craft.cli import EXIT_INTERNAL, main
 from prompt2craft.errors import InternalError
-from prompt2craft.geometry.manifold_kernel import ManifoldKernel
-from prompt2craft.llm.base import LLMRequest, LLMResponse
+from prompt2craft.llm.base import llm_backends
 from prompt2craft.llm.offline import TemplatePlanner
-from prompt2craft.pipeline.judge import Judge
+from prompt2craft.model.exchange import LLMRequest, LLMResponse
 from prompt2craft.pipeline.repair import repair
-from prompt2craft.registry import geometry_kernels, llm_backends
+from prompt2craft.stages.judge import Judge
+from prompt2craft.stages.position.kernel import geometry_kernels
+from prompt2craft.stages.position.manifold_kernel import ManifoldKernel
 
 REPO = Path(__file__).resolve().parents[1]
 IMAGES = REPO / "examples" / "images"
@@ -156,7 +157,7 @@ def test_only_documented_hole_layouts_are_model_errors(monkeypatch: pytest.Monke
     assert verdict.codes == ["physics.model_error"]
     assert "across" in verdict.reports[-1].failures[0].message
 
-    import prompt2craft.physics.decompose as decompose
+    import prompt2craft.stages.physics.decompose as decompose
 
     monkeypatch.setattr(decompose, "convex_pieces", lambda part, segments=24: [])
     with pytest.raises(InternalError) as caught:
@@ -166,8 +167,8 @@ def test_only_documented_hole_layouts_are_model_errors(monkeypatch: pytest.Monke
 
 def test_a_part_with_unusable_numbers_is_internal() -> None:
     """Was a warning ("could not be checked") and a pass: a hand-made NaN assembly."""
-    from prompt2craft.assembly import Assembly, PosedPart
-    from prompt2craft.position.collision import check_assembly
+    from prompt2craft.model.assembly import Assembly, PosedPart
+    from prompt2craft.stages.position.collision import check_assembly
 
     def box(name: str, x: float) -> PosedPart:
         return PosedPart(name=name, object_name="b", shape="cuboid", center_mm=(x, 0.0, 0.0),
@@ -277,8 +278,9 @@ def test_cli_render_exits_70_when_a_frame_fails_after_the_context_exists(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Was: exit 2 (a usage error) with advice to install Mesa packages, which cannot help."""
-    from prompt2craft.physics.gl import mujoco_for_rendering
-    from prompt2craft.physics.render import RenderError, RenderInternalError, render_png
+    from prompt2craft.errors import RenderError, RenderInternalError
+    from prompt2craft.stages.physics.gl import mujoco_for_rendering
+    from prompt2craft.stages.physics.render import render_png
 
     assembly = p2c.check_position(p2c.get_category("table").template).assembly
     assert assembly is not None
@@ -302,7 +304,7 @@ def test_cli_render_exits_70_when_a_frame_fails_after_the_context_exists(
 
 
 PLUGIN = """
-from prompt2craft.geometry.manifold_kernel import ManifoldKernel
+from prompt2craft.stages.position.manifold_kernel import ManifoldKernel
 
 
 class BrokenKernel(ManifoldKernel):

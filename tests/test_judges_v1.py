@@ -12,12 +12,12 @@ import pytest
 from parts import box, rod
 
 import prompt2craft as p2c
-from prompt2craft.assembly import Assembly, AssemblyConnection, HoleCut
-from prompt2craft.physics.function_test import FunctionTest, Outcome
-from prompt2craft.physics.hit import grip_part
-from prompt2craft.physics.simulation import Simulation
-from prompt2craft.physics.stage import run_function_test
-from prompt2craft.plan.models import ContactType, Face
+from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut
+from prompt2craft.model.plan import ContactType, Face
+from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome
+from prompt2craft.stages.physics.functions.hit import grip_part
+from prompt2craft.stages.physics.simulation import Simulation
+from prompt2craft.stages.physics.stage import run_function_test
 
 SURFACE, INSERTED = ContactType.SURFACE, ContactType.INSERTED
 

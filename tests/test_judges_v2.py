@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import prompt2craft as p2c
-from prompt2craft.physics.rolling_v2 import RollingPathTest
-from prompt2craft.registry import function_tests
+from prompt2craft.stages.physics.functions.base import function_tests
+from prompt2craft.stages.physics.functions.rolling_v2 import RollingPathTest
 
 CATEGORIES = sorted(p2c.categories.names())
 CENTRED_UNDER = {"contact_type": "Surface", "type": "FIXED", "to_face": "TOP",

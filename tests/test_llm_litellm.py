@@ -31,13 +31,14 @@ from prompt2craft.errors import (
     NetworkGuardError,
 )
 from prompt2craft.llm import LLMRequest, guard
+from prompt2craft.llm.base import llm_backends
 from prompt2craft.llm.litellm_backend import (
     LiteLLMBackend,
     _finish_reason,
     _parse_retry_after,
     redact,
 )
-from prompt2craft.registry import llm_backends, to_config
+from prompt2craft.registry import to_config
 
 CANARY = "sk-canary-XYZ123"
 IMAGE_URL = (
@@ -94,7 +95,7 @@ def test_registered_and_lazy() -> None:
     assert made.to_config() == {"type": "litellm.v1", "model": "openai/gpt-4o", "timeout_s": 30.0}
     code = (
         "import os, sys\n"
-        "from prompt2craft.registry import llm_backends\n"
+        "from prompt2craft.llm.base import llm_backends\n"
         "from prompt2craft.llm import LLMRequest\n"
         "from prompt2craft.errors import NetworkGuardError\n"
         "made = llm_backends.get('litellm')('openai/gpt-4o', api_key='sk-x-123456')\n"

@@ -17,8 +17,8 @@ import pytest
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, LLMError, UnknownComponentError
 from prompt2craft.llm import LLMRequest, LLMResponse, get_backend, offline
+from prompt2craft.llm.base import llm_backends
 from prompt2craft.llm.offline import ReplayBackend, ScriptedBackend, TemplatePlanner
-from prompt2craft.registry import llm_backends
 
 
 def request(

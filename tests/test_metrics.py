@@ -15,15 +15,8 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-from prompt2craft.errors import ConfigurationError, Prompt2CraftError
-from prompt2craft.evaluation import (
-    MeshError,
-    SimilarityResult,
-    load_mesh,
-    metrics,
-    nearest,
-    shape_similarity,
-)
+from prompt2craft.errors import ConfigurationError, MeshError, Prompt2CraftError
+from prompt2craft.evaluation import SimilarityResult, load_mesh, metrics, nearest, shape_similarity
 from prompt2craft.evaluation.nearest import Method, nearest_distances
 
 N = 10_000

@@ -8,7 +8,7 @@ import pytest
 from pydantic import ValidationError
 
 import prompt2craft as p2c
-from prompt2craft.plan.models import (
+from prompt2craft.model.plan import (
     Connection,
     CraftPlan,
     CylinderAxis,

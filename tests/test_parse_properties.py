@@ -9,8 +9,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from prompt2craft.plan.parse import FORMAT_CODES, PlanResult, parse_plan
-from prompt2craft.registry import categories
+from prompt2craft.model.category import categories
+from prompt2craft.stages.format.parse import FORMAT_CODES, PlanResult, parse_plan
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

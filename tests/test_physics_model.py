@@ -9,20 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from prompt2craft.assembly import Assembly, HoleCut, PosedPart
-from prompt2craft.category import get_category
-from prompt2craft.errors import ConfigurationError
-from prompt2craft.physics import (
-    CraftModel,
-    CraftModelError,
-    PhysicsSettings,
-    SpecParts,
-    build_model,
-    configure_gl,
-    export_mjcf,
-)
-from prompt2craft.placement import place
-from prompt2craft.registry import categories
+from prompt2craft.errors import ConfigurationError, CraftModelError
+from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart
+from prompt2craft.model.category import categories, get_category
+from prompt2craft.stages.physics.gl import configure_gl
+from prompt2craft.stages.physics.mujoco_model import CraftModel, SpecParts, build_model, export_mjcf
+from prompt2craft.stages.physics.settings import PhysicsSettings
+from prompt2craft.stages.position.placement import place
 
 configure_gl()  # before the first import of mujoco in this process, so renders can work
 mujoco = pytest.importorskip("mujoco")

@@ -13,7 +13,7 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, LLMError, UnknownComponentError
-from prompt2craft.llm.base import LLMRequest, LLMResponse
+from prompt2craft.model.exchange import LLMRequest, LLMResponse
 
 RESPONSES = Path(__file__).parent.parent / "examples" / "responses"
 

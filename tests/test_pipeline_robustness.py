@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import prompt2craft as p2c
-from prompt2craft.physics.stage import run_function_test
+from prompt2craft.stages.physics.stage import run_function_test
 
 SCENE = p2c.default_scene()
 OBJECTS = SCENE.names

@@ -8,11 +8,11 @@ import json
 import pytest
 
 import prompt2craft as p2c
-from prompt2craft.assembly import Assembly
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.placement import PlacementSettings, place
-from prompt2craft.plan.models import CraftPlan
-from prompt2craft.position.stage import check_position
+from prompt2craft.model.assembly import Assembly
+from prompt2craft.model.plan import CraftPlan
+from prompt2craft.stages.position.placement import PlacementSettings, place
+from prompt2craft.stages.position.stage import check_position
 
 CATEGORIES = sorted(p2c.categories.names())
 

@@ -23,8 +23,9 @@ from prompt2craft.evaluation.plots import (
     pipeline_colour,
     success_chart,
 )
-from prompt2craft.evaluation.report import STAGES, Report, report
+from prompt2craft.evaluation.report import Report, report
 from prompt2craft.evaluation.sweep import sweep
+from prompt2craft.model.reports import STAGES
 
 pandas = pytest.importorskip("pandas")
 

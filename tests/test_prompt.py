@@ -11,10 +11,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from prompt2craft.category import get_category
 from prompt2craft.errors import ConfigurationError, UnknownComponentError
-from prompt2craft.image import encode_image
-from prompt2craft.prompt import (
+from prompt2craft.model.category import get_category
+from prompt2craft.model.reports import Failure, StageReport
+from prompt2craft.model.scene import CuboidObject, CylinderObject, Scene, default_scene
+from prompt2craft.prompt.build import (
     GENERIC_FUNCTION_DESCRIPTION,
     STAGE_WORDS,
     Prompt,
@@ -22,8 +23,7 @@ from prompt2craft.prompt import (
     build_prompt,
     describe_function,
 )
-from prompt2craft.reports import Failure, StageReport
-from prompt2craft.scene import CuboidObject, CylinderObject, Scene, default_scene
+from prompt2craft.prompt.image import encode_image
 
 SHIPPED = sorted(
     entry.name.removesuffix(".json")
@@ -150,7 +150,7 @@ def test_function_descriptions_state_the_success_conditions() -> None:
 
 
 def test_each_builtin_description_is_its_test_s_own() -> None:
-    from prompt2craft.registry import function_tests
+    from prompt2craft.stages.physics.functions.base import function_tests
 
     for name in ("hit", "support", "rolling"):
         assert describe_function(name) == function_tests.get(name).description
@@ -167,8 +167,7 @@ def test_the_description_follows_the_test_s_options() -> None:
 
 
 def test_a_custom_test_registered_in_a_notebook_is_described() -> None:
-    from prompt2craft.physics.function_test import Outcome
-    from prompt2craft.registry import function_tests
+    from prompt2craft.stages.physics.functions.base import Outcome, function_tests
 
     @function_tests.register("lab.scoop.v1")
     def scoop(sim: Any, rng: Any, *, grams: float = 50.0) -> Outcome:
@@ -394,7 +393,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def _lab_drawer() -> Scene:
-    from prompt2craft.scene import load_scene
+    from prompt2craft.model.scene import load_scene
 
     return load_scene(REPO / "configs" / "scenes" / "lab-drawer.toml")
 
@@ -407,7 +406,7 @@ def test_the_default_scene_shows_the_template_unchanged() -> None:
 
 
 def test_a_user_scene_gets_the_template_adapted_to_its_objects() -> None:
-    from prompt2craft.plan.parse import parse_plan
+    from prompt2craft.stages.format.parse import parse_plan
 
     scene = _lab_drawer()
     prompt = build_prompt("hammer", scene=scene)
@@ -428,7 +427,7 @@ def test_a_user_scene_gets_the_template_adapted_to_its_objects() -> None:
     "name", sorted(p.stem for p in (REPO / "prompt2craft/data/templates").glob("*.json"))
 )
 def test_every_template_adapts_to_the_lab_drawer(name: str) -> None:
-    from prompt2craft.plan.parse import parse_plan
+    from prompt2craft.stages.format.parse import parse_plan
 
     scene = _lab_drawer()
     prompt = build_prompt(name, scene=scene)

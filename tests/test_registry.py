@@ -226,8 +226,8 @@ def test_real_entry_point_from_an_installed_distribution(
     package.write_text(
         textwrap.dedent(
             '''
-            from prompt2craft.reports import StageReport
-            from prompt2craft.validation import Validator
+            from prompt2craft.model.reports import StageReport
+            from prompt2craft.stages.validation import Validator
 
             class MaxParts(Validator):
                 """At most three parts."""
@@ -302,7 +302,7 @@ def test_notebook_style_validator_registration() -> None:
 
 
 def test_the_papers_test_names_keep_their_version_when_a_newer_one_is_registered() -> None:
-    from prompt2craft.physics.function_test import FunctionTest, Outcome
+    from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome
 
     class StricterHit(FunctionTest):
         """A stricter hit test (a stand-in for a newer version)."""

@@ -14,10 +14,12 @@ from typing import Any
 
 import pytest
 
-from prompt2craft.category import get_category
-from prompt2craft.errors import ConfigurationError, Prompt2CraftError
-from prompt2craft.physics import CraftModel, RenderError, build_model, configure_gl, render_png
-from prompt2craft.placement import place
+from prompt2craft.errors import ConfigurationError, Prompt2CraftError, RenderError
+from prompt2craft.model.category import get_category
+from prompt2craft.stages.physics.gl import configure_gl
+from prompt2craft.stages.physics.mujoco_model import CraftModel, build_model
+from prompt2craft.stages.physics.render import render_png
+from prompt2craft.stages.position.placement import place
 
 configure_gl()  # not needed by prompt2craft (render_png does it), harmless: the same choice
 
@@ -95,9 +97,10 @@ def test_bad_arguments_are_configuration_errors() -> None:
 def _render_in_subprocess(environment: dict[str, str]) -> subprocess.CompletedProcess[str]:
     code = textwrap.dedent(
         """
-        from prompt2craft.category import get_category
-        from prompt2craft.physics.render import RenderError, render_png
-        from prompt2craft.placement import place
+        from prompt2craft.model.category import get_category
+        from prompt2craft.stages.physics.render import render_png
+        from prompt2craft.errors import RenderError
+        from prompt2craft.stages.position.placement import place
 
         assembly = place(get_category("table").template).assembly
         try:
@@ -143,7 +146,8 @@ _SIMULATE_THEN_RENDER = """
 import json, os, sys
 from pathlib import Path
 from prompt2craft import export_mjcf, get_category, place, run_function_test
-from prompt2craft.physics.render import RenderError, render_png
+from prompt2craft.stages.physics.render import render_png
+from prompt2craft.errors import RenderError
 
 out = {}
 truck = place(get_category("truck").template).assembly
@@ -209,10 +213,10 @@ def test_simulating_never_touches_opengl_and_rendering_after_it_works(
 def test_the_model_does_not_import_the_renderer() -> None:
     import ast
 
-    import prompt2craft.physics.model as model
+    import prompt2craft.stages.physics.mujoco_model as model
 
     tree = ast.parse(Path(model.__file__).read_text(encoding="utf-8"))
     imported = {
         node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module
     }
-    assert not imported & {"prompt2craft.physics.render", "prompt2craft.physics.gl"}
+    assert not imported & {"prompt2craft.stages.physics.render", "prompt2craft.stages.physics.gl"}

@@ -14,7 +14,7 @@ from test_pipeline import broken_format, colliding, stuck, template
 import prompt2craft as p2c
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.pipeline.judge import Judge
+from prompt2craft.stages.judge import Judge
 
 COUNTED: dict[str, Any] = {"budget_s": 3600.0, "max_candidates": 300}
 """Every search here is bounded by a count of candidates, not by time: a budget never reached

@@ -11,16 +11,15 @@ import pytest
 from parts import box, rod
 
 from prompt2craft import suggest
-from prompt2craft.assembly import Assembly, PosedPart
-from prompt2craft.category import get_category
-from prompt2craft.placement import place
-from prompt2craft.plan.models import CraftPlan
-from prompt2craft.position import collision
-from prompt2craft.position.shapes import PartShapes, aabb_overlap
-from prompt2craft.position.stage import MAX_FAILURES_PER_CODE, bounded, check_position
-from prompt2craft.registry import categories
-from prompt2craft.reports import Failure
-from prompt2craft.scene import default_scene, object_key
+from prompt2craft.model.assembly import Assembly, PosedPart
+from prompt2craft.model.category import categories, get_category
+from prompt2craft.model.plan import CraftPlan
+from prompt2craft.model.reports import Failure
+from prompt2craft.model.scene import default_scene, object_key
+from prompt2craft.stages.position import collision
+from prompt2craft.stages.position.placement import place
+from prompt2craft.stages.position.shapes import PartShapes, aabb_overlap
+from prompt2craft.stages.position.stage import MAX_FAILURES_PER_CODE, bounded, check_position
 from prompt2craft.suggest import close_matches
 
 TOLERANCE = collision.DEFAULT_TOLERANCE_MM

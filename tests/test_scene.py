@@ -8,8 +8,8 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import SceneError
-from prompt2craft.plan.models import CylinderAxis
-from prompt2craft.scene import CuboidObject, CylinderObject, load_scene, parse_scene
+from prompt2craft.model.plan import CylinderAxis
+from prompt2craft.model.scene import CuboidObject, CylinderObject, load_scene, parse_scene
 
 
 def test_default_scene_has_41_objects_within_10_to_250_mm() -> None:

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 import prompt2craft as p2c
-from prompt2craft.placement import place
+from prompt2craft.stages.position.placement import place
 
 
 def surface(to: str, face: str, **align: str) -> dict[str, Any]:

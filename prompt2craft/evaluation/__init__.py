@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from prompt2craft.evaluation.dataset import Dataset, DatasetError, Sample, load_dataset
+from prompt2craft.errors import DatasetError, MeshError, RunLogError, SweepAborted
+from prompt2craft.evaluation.dataset import Dataset, Sample, load_dataset
 from prompt2craft.evaluation.metrics import (
-    MeshError,
     Normalization,
     SimilarityResult,
     craft_similarity,
@@ -12,8 +12,8 @@ from prompt2craft.evaluation.metrics import (
     shape_similarity,
 )
 from prompt2craft.evaluation.report import Report, report, write_report
-from prompt2craft.evaluation.runlog import RunLog, RunLogError, read_records
-from prompt2craft.evaluation.sweep import SweepAborted, SweepResult, evaluate, sweep
+from prompt2craft.evaluation.runlog import RunLog, read_records
+from prompt2craft.evaluation.sweep import SweepResult, evaluate, sweep
 
 __all__ = [
     "Dataset",

@@ -37,15 +37,22 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from prompt2craft.errors import ConfigurationError
-from prompt2craft.evaluation.metrics import MeshError
+from prompt2craft.errors import ConfigurationError, MeshError
 from prompt2craft.files import MiB, read_bounded
 
 if TYPE_CHECKING:  # pragma: no cover
     import trimesh
 
-    from prompt2craft.pipeline.verdict import Verdict
-    from prompt2craft.scene import Scene
+    from prompt2craft.model.scene import Scene
+    from prompt2craft.model.verdict import Verdict
+from prompt2craft.registry import Registry
+
+part_generators: Registry[Any] = Registry(
+    "part_generators", builtin_modules=("prompt2craft.evaluation.baseline",)
+)
+"""Part generators (image-to-parts models in front of the mesh-fitting baseline): factories of
+callables ``generator(image_path) -> path`` of a part-segmented mesh (GLB/glTF or a folder)."""
+
 
 MAX_PART_FILE_BYTES = 256 * MiB
 """Largest part-mesh file read (checked before reading)."""
@@ -153,7 +160,7 @@ class BaselineResult:
             }
         )
         if self.verdict is not None and self.verdict.assembly is not None:
-            from prompt2craft.geometry.export import export_assembly
+            from prompt2craft.pipeline.export import export_assembly
 
             written["craft.glb"] = export_assembly(self.verdict.assembly, out / "craft.glb")
         return written
@@ -561,8 +568,8 @@ def baseline(
         MeshError: unreadable parts, or nothing left to fit.
         ConfigurationError: unknown category, bad scale or tolerance.
     """
-    from prompt2craft.category import get_category
-    from prompt2craft.scene import Scene, default_scene, load_scene
+    from prompt2craft.model.category import get_category
+    from prompt2craft.model.scene import Scene, default_scene, load_scene
 
     cat = get_category(category)
     function = function or cat.function
@@ -607,7 +614,7 @@ def baseline(
     plan = build_plan(primitives, objects, scale, function, tolerance)
     verdict = None
     if judge:
-        from prompt2craft.pipeline.judge import judge as run_judge
+        from prompt2craft.stages.judge import judge as run_judge
 
         verdict = run_judge(plan, category=cat, function=function, scene=scene, seed=seed)
     return BaselineResult(
@@ -645,7 +652,5 @@ class FileParts:
             f"{', '.join(self.suffixes[1:])}) or a folder {path.stem}_parts/"
         )
 
-
-from prompt2craft.registry import part_generators  # noqa: E402
 
 part_generators.register("file.v1", FileParts)

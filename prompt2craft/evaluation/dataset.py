@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from prompt2craft.errors import ConfigurationError
+from prompt2craft.errors import DatasetError
 
 COLUMNS = ("id", "image", "category", "function", "reference", "parts")
 """The manifest's columns (``image`` and ``category`` are required)."""
@@ -35,10 +35,6 @@ ID_DIGITS = 12
 """Hex digits of the SHA-256 of an image's content used as a derived id."""
 
 _ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
-
-
-class DatasetError(ConfigurationError):
-    """A manifest or dataset folder that cannot be used; the message names the row and column."""
 
 
 @dataclass(frozen=True)
@@ -216,7 +212,7 @@ def _check_header(header: list[str], path: Path) -> None:
 
 
 def _sample(row: dict[str, Any], where: str, base: Path, path: Path) -> Sample:
-    from prompt2craft.category import get_category
+    from prompt2craft.model.category import get_category
 
     def fail(column: str, message: str) -> DatasetError:
         return DatasetError(f"manifest {path}, {where}, column {column!r}: {message}")
@@ -236,7 +232,7 @@ def _sample(row: dict[str, Any], where: str, base: Path, path: Path) -> Sample:
         raise fail("category", str(error).splitlines()[0]) from None
     function = row.get("function") or None
     if function is not None:
-        from prompt2craft.registry import function_tests
+        from prompt2craft.stages.physics.functions.base import function_tests
 
         try:
             function_tests.entry(function)
@@ -285,7 +281,7 @@ def _unique(samples: list[Sample], path: Path) -> Dataset:
 
 
 def _folder(path: Path) -> Dataset:
-    from prompt2craft.category import get_category
+    from prompt2craft.model.category import get_category
 
     samples = []
     root = path.resolve()

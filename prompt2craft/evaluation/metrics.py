@@ -10,14 +10,14 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, computed_field
 
-from prompt2craft.errors import ConfigurationError, Prompt2CraftError
+from prompt2craft.errors import ConfigurationError, MeshError
 from prompt2craft.evaluation.nearest import nearest_distances
 
 if TYPE_CHECKING:  # pragma: no cover - trimesh is imported inside the functions that need it
     import trimesh
 
-    from prompt2craft.assembly import Assembly
-    from prompt2craft.geometry.kernel import GeometryKernel
+    from prompt2craft.model.assembly import Assembly
+    from prompt2craft.stages.position.kernel import GeometryKernel
 
 Normalization = Literal["longest_side_2", "unit_sphere", "none"]
 """How each mesh is placed and scaled before sampling; each mesh is normalised independently.
@@ -42,11 +42,6 @@ DEFAULT_THRESHOLD = 0.1
 
 _TREE_OPTIONS: dict[str, Any] = {"leafsize": 64, "balanced_tree": False, "compact_nodes": False}
 """``scipy.spatial.cKDTree`` build options (speed only; the nearest neighbours are exact)."""
-
-
-class MeshError(Prompt2CraftError, ValueError):
-    """A mesh cannot be used for evaluation: missing or unreadable file, unknown format, no faces,
-    zero area, non-finite vertices or a degenerate bounding box."""
 
 
 class SimilarityResult(BaseModel):
@@ -268,7 +263,7 @@ def craft_similarity(
 
     The craft is in millimetres: with ``normalization="none"`` the reference must be too.
     """
-    from prompt2craft.geometry.kernel import get_kernel
+    from prompt2craft.stages.position.kernel import get_kernel
 
     exterior = get_kernel(kernel).exterior_mesh(assembly)
     return shape_similarity(exterior, reference, **options)

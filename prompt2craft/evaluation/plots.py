@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from PIL import Image, ImageDraw, ImageFont
 
-from prompt2craft.evaluation.report import STAGES
+from prompt2craft.model.reports import STAGES
 
 if TYPE_CHECKING:
     import pandas

@@ -25,14 +25,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.evaluation.runlog import RunLogError, latest, read_records
+from prompt2craft.errors import RunLogError
+from prompt2craft.evaluation.runlog import latest, read_records
 from prompt2craft.evaluation.sweep import PAPER_STRATEGIES
+from prompt2craft.model.reports import STAGES
 
 if TYPE_CHECKING:
     import pandas
     import PIL.Image
 
-STAGES = ("llm", "format", "position", "physics")
 """The stages a failure is counted under (``llm``: truncated answers and provider errors)."""
 
 FLOAT_FORMAT = "%.4f"
@@ -478,7 +479,7 @@ def _table2(
     """Mean similarity per category of the best pipeline's successful crafts, and (for samples
     with ``parts``) of the mesh-fitting baseline's placed crafts, against the references."""
     from prompt2craft.evaluation.metrics import craft_similarity
-    from prompt2craft.pipeline.verdict import Verdict
+    from prompt2craft.model.verdict import Verdict
 
     references = {s["id"]: s["reference"] for s in samples if s.get("reference")}
     rates = {n: frame[frame["name"] == n]["ok"].mean() for n in names}

@@ -37,7 +37,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from prompt2craft.errors import ConfigurationError
+from prompt2craft.errors import RunLogError
 
 LOG_FILE = "run.jsonl"
 """The run log's file name inside a run folder."""
@@ -47,10 +47,6 @@ FORMAT = "prompt2craft.runlog/2"
 
 EXTRA_PACKAGES = ("pydantic", "scipy")
 """Packages whose versions each ``session`` record lists besides ``prompt2craft.versions``'s."""
-
-
-class RunLogError(ConfigurationError):
-    """A run log that cannot be read or does not belong to this sweep."""
 
 
 def log_path(run: str | os.PathLike[str]) -> Path:

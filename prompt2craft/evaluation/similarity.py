@@ -14,8 +14,8 @@ from prompt2craft.evaluation.metrics import SimilarityResult, load_mesh, shape_s
 if TYPE_CHECKING:
     import trimesh
 
-    from prompt2craft.assembly import Assembly
-    from prompt2craft.scene import Scene
+    from prompt2craft.model.assembly import Assembly
+    from prompt2craft.model.scene import Scene
 
 Align = Literal["none", "yaw4"]
 
@@ -60,7 +60,7 @@ def craft_mesh(
     """
     import trimesh
 
-    from prompt2craft.assembly import Assembly
+    from prompt2craft.model.assembly import Assembly
 
     if isinstance(craft, trimesh.Trimesh):
         return craft
@@ -74,7 +74,7 @@ def craft_mesh(
     if path.suffix.lower() in MESH_SUFFIXES:
         return load_mesh(path)
     from prompt2craft.files import MAX_PLAN_FILE_BYTES, read_bounded
-    from prompt2craft.pipeline.judge import judge
+    from prompt2craft.stages.judge import judge
 
     verdict = judge(read_bounded(path, MAX_PLAN_FILE_BYTES, "plan or answer file"), scene=scene)
     if verdict.assembly is None:
@@ -86,7 +86,7 @@ def craft_mesh(
 
 
 def _exterior(assembly: Assembly) -> trimesh.Trimesh:
-    from prompt2craft.geometry.kernel import get_kernel
+    from prompt2craft.stages.position.kernel import get_kernel
 
     return get_kernel("manifold").exterior_mesh(assembly)
 

@@ -42,26 +42,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.errors import ConfigurationError, InternalError, LLMError
+from prompt2craft.errors import (
+    ConfigurationError,
+    InternalError,
+    LLMError,
+    RunLogError,
+    SweepAborted,
+)
 from prompt2craft.evaluation.dataset import Dataset, Sample, load_dataset
-from prompt2craft.evaluation.runlog import FORMAT, RunLog, RunLogError, latest, read_records
+from prompt2craft.evaluation.runlog import FORMAT, RunLog, latest, read_records
 
 if TYPE_CHECKING:
-    from prompt2craft.pipeline.judge import Judge
+    from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.pipeline import Pipeline
     from prompt2craft.pipeline.repair import RepairResult
-    from prompt2craft.pipeline.verdict import Verdict
-    from prompt2craft.prompt import Prompt
+    from prompt2craft.prompt.build import Prompt
+    from prompt2craft.stages.judge import Judge
 
 PAPER_STRATEGIES = ("none", "resample", "feedback_presim", "feedback")
 """The paper's four strategies, in the order of Table I's columns."""
 
 # settings that do not change what one request gets or how it is judged
 _CHAIN_SETTINGS = ("strategy", "samples", "select", "concurrency", "cache")
-
-
-class SweepAborted(LLMError):
-    """Too many trials failed with ``LLMError``: the sweep stopped (see ``max_error_rate``)."""
 
 
 @dataclass
@@ -294,10 +296,10 @@ def warm_up() -> None:
     import manifold3d  # noqa: F401
     import trimesh  # noqa: F401
 
-    import prompt2craft.physics.stage
-    import prompt2craft.plan.parse
-    import prompt2craft.position.stage  # noqa: F401
-    from prompt2craft.physics.mujoco_import import import_mujoco
+    import prompt2craft.stages.format.parse
+    import prompt2craft.stages.physics.stage
+    import prompt2craft.stages.position.stage  # noqa: F401
+    from prompt2craft.stages.physics.mujoco_import import import_mujoco
 
     import_mujoco()
 
@@ -531,8 +533,8 @@ class _Driver:
         The first one is built on the loop's thread, after importing Pillow and every image
         plugin there: lazy imports in threads are not safe, and it fills the prompt caches.
         """
-        from prompt2craft.category import get_category
-        from prompt2craft.prompt import build_prompt
+        from prompt2craft.model.category import get_category
+        from prompt2craft.prompt.build import build_prompt
 
         pipe = self.named[name]
         category = get_category(sample.category)
@@ -559,8 +561,8 @@ class _Driver:
         return future
 
     async def _trial(self, name: str, sample: Sample, draw: int) -> dict[str, Any]:
+        from prompt2craft.model.verdict import Verdict
         from prompt2craft.pipeline.strategies import Turn
-        from prompt2craft.pipeline.verdict import Verdict
 
         tkey = f"{name}:{sample.id}:{draw}"
         done = self.trials.get(tkey)
@@ -698,7 +700,7 @@ class _Driver:
         }
         earlier = self.unjudged.pop(akey, None)
         if earlier is not None:  # an earlier call got the answer but could not judge it
-            from prompt2craft.llm.base import LLMResponse
+            from prompt2craft.model.exchange import LLMResponse
 
             response = LLMResponse.model_validate(earlier["response"])
             self.result.reused += 1
@@ -799,8 +801,8 @@ def _internal_record(error: InternalError) -> dict[str, Any]:
 
 def _searched(record: dict[str, Any], original: Verdict) -> RepairResult:
     """A logged repair search as a ``RepairResult`` (a failed one keeps the original verdict)."""
+    from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.repair import RepairResult
-    from prompt2craft.pipeline.verdict import Verdict
 
     found = dict(record["repair"])
     verdict = Verdict.model_validate(record["verdict"]) if found["ok"] else original

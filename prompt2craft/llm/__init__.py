@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from prompt2craft.llm.base import LLMBackend, LLMRequest, LLMResponse
+from prompt2craft.llm.base import LLMBackend
+from prompt2craft.model.exchange import LLMRequest, LLMResponse
 
 __all__ = ["LLMBackend", "LLMRequest", "LLMResponse", "get_backend"]
 
@@ -20,7 +21,7 @@ def get_backend(spec: Any = "offline", **options: Any) -> Any:
         UnknownComponentError: the name is not registered (lists the registered backends).
         ConfigurationError: an option the backend does not take, or a bad value.
     """
-    from prompt2craft.registry import llm_backends
+    from prompt2craft.llm.base import llm_backends
 
     if isinstance(spec, str) and "/" in spec:
         spec = {"type": "litellm", "model": spec}

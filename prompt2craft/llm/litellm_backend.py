@@ -26,9 +26,9 @@ from prompt2craft.errors import (
     LLMServerError,
     LLMTimeoutError,
 )
-from prompt2craft.llm.base import FinishReason, LLMRequest, LLMResponse
+from prompt2craft.llm.base import llm_backends
 from prompt2craft.llm.guard import check_network_llm
-from prompt2craft.registry import llm_backends
+from prompt2craft.model.exchange import FinishReason, LLMRequest, LLMResponse
 
 logger = logging.getLogger(__name__)
 

@@ -23,8 +23,8 @@ from pathlib import Path
 from typing import Any, get_args
 
 from prompt2craft.errors import ConfigurationError, LLMError
-from prompt2craft.llm.base import FinishReason, LLMRequest, LLMResponse
-from prompt2craft.registry import llm_backends
+from prompt2craft.llm.base import llm_backends
+from prompt2craft.model.exchange import FinishReason, LLMRequest, LLMResponse
 
 MAX_TEMPERATURE = 2.0
 """Highest temperature the template planner accepts."""
@@ -143,8 +143,8 @@ class TemplatePlanner:
         Raises:
             LLMError: the request names no category, or an unknown one.
         """
-        from prompt2craft.category import get_category
         from prompt2craft.errors import UnknownComponentError
+        from prompt2craft.model.category import get_category
 
         if request.category is None:
             raise LLMError(
@@ -206,7 +206,7 @@ def _request_rng(request: LLMRequest, salt: str) -> Any:
 
 def _vary(template: Any, rng: Any, temperature: float) -> Variation:
     """Apply seeded variations to a template plan; at least one, more as temperature grows."""
-    from prompt2craft.scene import default_scene
+    from prompt2craft.model.scene import default_scene
 
     scene = default_scene()
     parts: list[dict[str, Any]] = template.model_dump(mode="json", by_alias=True, exclude_none=True)
@@ -592,7 +592,7 @@ def _shown_template(request: LLMRequest) -> Any:
     """The template the request's prompt shows (adapted to the user's scene), if it carries one."""
     if request.template is None:
         return None
-    from prompt2craft.plan.parse import parse_plan
+    from prompt2craft.stages.format.parse import parse_plan
 
     parsed = parse_plan(request.template, validators=())
     return parsed.plan if parsed.ok else None

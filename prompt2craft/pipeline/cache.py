@@ -17,7 +17,7 @@ from typing import Any
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.files import read_bounded, write_atomic
-from prompt2craft.llm.base import LLMRequest, LLMResponse
+from prompt2craft.model.exchange import LLMRequest, LLMResponse
 from prompt2craft.registry import to_config
 
 MAX_ENTRY_BYTES = 64 * 1024 * 1024

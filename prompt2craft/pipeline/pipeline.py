@@ -12,17 +12,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.pipeline.judge import Judge, resolve_function_test, resolve_scene, settings_of
+from prompt2craft.model.verdict import Verdict
 from prompt2craft.pipeline.result import Attempt, CraftResult, redact_messages
 from prompt2craft.pipeline.strategies import Turn, parse_strategy
-from prompt2craft.pipeline.verdict import Verdict
+from prompt2craft.stages.judge import Judge, resolve_function_test, resolve_scene, settings_of
 
 if TYPE_CHECKING:
-    from prompt2craft.category import Category
-    from prompt2craft.llm.base import LLMRequest, LLMResponse
+    from prompt2craft.model.category import Category
+    from prompt2craft.model.exchange import LLMRequest, LLMResponse
+    from prompt2craft.model.scene import Scene
     from prompt2craft.pipeline.repair import RepairResult
-    from prompt2craft.prompt import Prompt, PromptTemplates
-    from prompt2craft.scene import Scene
+    from prompt2craft.prompt.build import Prompt, PromptTemplates
 
 Select = Literal["first", "best"]
 
@@ -119,11 +119,12 @@ class Pipeline:
         kernel: Any = None,
     ) -> None:
         from prompt2craft.llm import get_backend
-        from prompt2craft.physics.settings import PhysicsSettings
-        from prompt2craft.physics.simulation import FailureLimits
-        from prompt2craft.placement import PlacementSettings
-        from prompt2craft.registry import function_tests, strategies
-        from prompt2craft.validation import build_validators
+        from prompt2craft.pipeline.strategies import strategies
+        from prompt2craft.stages.physics.functions.base import function_tests
+        from prompt2craft.stages.physics.settings import PhysicsSettings
+        from prompt2craft.stages.physics.simulation import FailureLimits
+        from prompt2craft.stages.position.placement import PlacementSettings
+        from prompt2craft.stages.validation import build_validators
 
         self._args: dict[str, Any] = {
             "backend": backend,
@@ -278,7 +279,7 @@ class Pipeline:
 
     def judge_for(self, category: Category | str, function: str | None = None) -> Judge:
         """The judge this pipeline uses for a category (and function)."""
-        from prompt2craft.category import get_category
+        from prompt2craft.model.category import get_category
 
         chosen = get_category(category) if isinstance(category, str) else category
         if self.function_test is not None:
@@ -347,8 +348,8 @@ class Pipeline:
                 (kernel, coal, decomposition, MuJoCo): the run stops there; that attempt is not
                 recorded as a failure and nothing about it is sent to the LLM.
         """
-        from prompt2craft.category import get_category
-        from prompt2craft.prompt import build_prompt
+        from prompt2craft.model.category import get_category
+        from prompt2craft.prompt.build import build_prompt
 
         start = time.perf_counter()
         chosen = get_category(category) if isinstance(category, str) else category
@@ -440,7 +441,7 @@ class Pipeline:
             response = await self.llm.acomplete(request)
         else:
             response = await asyncio.to_thread(self.llm.complete, request)
-        from prompt2craft.llm.base import LLMResponse
+        from prompt2craft.model.exchange import LLMResponse
 
         if not isinstance(response, LLMResponse):
             from prompt2craft.errors import LLMError
@@ -510,7 +511,7 @@ def _score(attempt: Attempt) -> tuple[bool, int, int, int, int]:
 
 def _function_versions(value: Any) -> dict[str, str]:
     """``{"hit": "hit.v2", ...}``: the test each function name means, resolved to exact names."""
-    from prompt2craft.registry import function_tests
+    from prompt2craft.stages.physics.functions.base import function_tests
 
     if value is None:
         return {}
@@ -528,7 +529,7 @@ def _kernel(value: Any) -> Any:
     """The geometry kernel built once (so a later registration changes nothing), or None."""
     if value is None:
         return None
-    from prompt2craft.registry import geometry_kernels
+    from prompt2craft.stages.position.kernel import geometry_kernels
 
     return geometry_kernels.build(value)
 
@@ -540,7 +541,7 @@ def _positive(value: Any, name: str) -> int:
 
 
 def _prompts(value: Any) -> PromptTemplates:
-    from prompt2craft.prompt import PromptTemplates
+    from prompt2craft.prompt.build import PromptTemplates
 
     if value is None or value == "default":
         return PromptTemplates.default()

@@ -24,9 +24,9 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict
 
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.pipeline.judge import Judge
-from prompt2craft.pipeline.verdict import Verdict
-from prompt2craft.plan.models import CraftPlan
+from prompt2craft.model.plan import CraftPlan
+from prompt2craft.model.verdict import Verdict
+from prompt2craft.stages.judge import Judge
 
 Parts = list[dict[str, Any]]
 

@@ -14,15 +14,15 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.files import read_bounded, write_atomic
-from prompt2craft.llm.base import LLMResponse
-from prompt2craft.pipeline.verdict import Verdict
+from prompt2craft.model.exchange import LLMResponse
+from prompt2craft.model.verdict import Verdict
 
 if TYPE_CHECKING:
     import pandas
     import trimesh
 
-    from prompt2craft.assembly import Assembly
-    from prompt2craft.plan.models import CraftPlan
+    from prompt2craft.model.assembly import Assembly
+    from prompt2craft.model.plan import CraftPlan
 
 RESULT_FILE = "attempts.json"
 """The file of ``CraftResult.save`` that ``load`` reads back (the whole result)."""
@@ -228,8 +228,8 @@ class CraftResult(BaseModel):
         """
         import trimesh
 
-        from prompt2craft.geometry.export import part_colors
-        from prompt2craft.geometry.kernel import get_kernel
+        from prompt2craft.pipeline.export import part_colors
+        from prompt2craft.stages.position.kernel import get_kernel
 
         assembly = self._placed("show")
         kernel = get_kernel("manifold")
@@ -244,7 +244,7 @@ class CraftResult(BaseModel):
     def render(self, *, width: int = 480, height: int = 360, camera: str = "iso") -> bytes:
         """A PNG picture of the chosen craft (offscreen MuJoCo; raises ``RenderError`` without
         OpenGL)."""
-        from prompt2craft.physics.render import render_png
+        from prompt2craft.stages.physics.render import render_png
 
         return render_png(self._placed("render"), width=width, height=height, camera=camera)
 
@@ -318,8 +318,8 @@ class CraftResult(BaseModel):
         else:
             files["craft.json"] = "skipped: no attempt gave a plan that parsed"
         if assembly is not None:
-            from prompt2craft.geometry.export import export_assembly
-            from prompt2craft.physics.model import build_model
+            from prompt2craft.pipeline.export import export_assembly
+            from prompt2craft.stages.physics.mujoco_model import build_model
 
             physics = _physics_settings(self.config.get("physics"))
             outputs[target / "craft.xml"] = build_model(assembly, physics).to_xml().encode()
@@ -399,7 +399,7 @@ def _make_folder(target: Path) -> None:
 def _physics_settings(settings: Any) -> Any:
     if not isinstance(settings, dict):
         return None
-    from prompt2craft.physics.settings import PhysicsSettings
+    from prompt2craft.stages.physics.settings import PhysicsSettings
 
     return PhysicsSettings(**settings)
 

@@ -27,12 +27,28 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from prompt2craft.errors import ConfigurationError
-from prompt2craft.registry import Component, strategies
+from prompt2craft.registry import Component
 
 if TYPE_CHECKING:
+    from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.repair import RepairResult
-    from prompt2craft.pipeline.verdict import Verdict
-    from prompt2craft.prompt import Prompt
+    from prompt2craft.prompt.build import Prompt
+from prompt2craft.errors import RegistryError
+from prompt2craft.registry import Registry
+
+
+def _check_strategy(name: str, obj: Any) -> None:
+    if not callable(obj):
+        raise RegistryError(
+            f"a strategy is a class or factory returning an object with next_prompt(history) -> "
+            f"Prompt | None; {name!r} is {type(obj).__name__}"
+        )
+
+
+strategies: Registry[Any] = Registry(
+    "strategies", builtin_modules=("prompt2craft.pipeline.strategies",), check=_check_strategy
+)
+"""Re-prompt strategies (the paper's ``none``, ``resample``, ``feedback_presim``, ``feedback``)."""
 
 
 @dataclass(frozen=True)
@@ -235,7 +251,7 @@ class RepairFirst(Strategy):
 
 def repair_hint(searched: RepairResult) -> str:
     """The feedback hint from a repair search that came closer: its edits, in words."""
-    from prompt2craft.prompt import STAGE_WORDS
+    from prompt2craft.prompt.build import STAGE_WORDS
 
     failed = searched.verdict.failed_stage or "format"
     then = searched.partial_failed_stage

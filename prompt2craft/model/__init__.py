@@ -1,0 +1,1 @@
+"""The data model: the plan format, scenes, categories, posed assemblies, reports and verdicts."""

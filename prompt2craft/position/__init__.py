@@ -1,1 +1,0 @@
-"""Position-stage validators: collision, connectivity and declared contacts of a posed assembly."""

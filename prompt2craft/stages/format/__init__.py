@@ -1,0 +1,1 @@
+"""The format stage: an LLM's raw answer -> a validated ``CraftPlan`` or classified failures."""

@@ -1,0 +1,1 @@
+"""Function tests: the paper's ``hit``, ``support``, ``rolling`` (v1) and the stricter v2."""

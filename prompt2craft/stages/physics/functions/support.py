@@ -1,0 +1,121 @@
+"""The ``support.v1`` function test: under a downward push on its top, nothing moves."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
+from prompt2craft.stages.physics.simulation import Simulation
+
+
+class SupportTest(FunctionTest):
+    """A continuous downward force on the top surfaces of the function parts; nothing may move.
+
+    Setup: the craft stands on flat ground under gravity from t = 0; after ``settle_s`` a
+    downward force of ``force_n`` newtons is applied on the top face of every ``exec_function``
+    part for the rest of ``duration_s``, at the face's centre moved by a seeded random offset of
+    up to ``jitter_mm`` (craft scale) in X and Y: a real load is never exactly centred, so a part
+    balanced on an edge or a curved side does not pass by symmetry alone.
+    Success: every part and the whole craft (the mean of the part centres) stay within
+    ``max_displacement_m`` (simulation scale: 1 cm) of their initial pose (t = 0) for the whole
+    run, settling included: settling delays the load, never the start of the measurement, so a
+    part that falls during settling and then rests fails.
+    Failure: ``physics.support.moved`` naming the part that moved most and by how much.
+    """
+
+    name = "support"
+
+    def __init__(
+        self,
+        *,
+        force_n: float = 500.0,
+        duration_s: float = 2.0,
+        settle_s: float = 0.3,
+        max_displacement_m: float = 0.01,
+        jitter_mm: float = 5.0,
+    ) -> None:
+        self.force_n = force_n
+        self.jitter_mm = jitter_mm
+        self.duration_s = duration_s
+        self.settle_s = settle_s
+        self.max_displacement_m = max_displacement_m
+
+    def describe(self) -> str:
+        """The prompt's sentence, with this test's displacement limit."""
+        return (
+            "A downward force is pushed continuously on the top surfaces of the parts with "
+            "exec_function true; every part and the whole craft must move less than "
+            f"{self.max_displacement_m * 100:g} cm from where it starts, settling included."
+        )
+
+    def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
+        assembly = sim.craft.assembly
+        self.loaded = [part.name for part in assembly if part.exec_function]
+        self.tops = {}
+        for name in self.loaded:
+            extents = assembly.part(name).extents_mm
+            dx, dy = rng.uniform(-1.0, 1.0, 2) * self.jitter_mm
+            dx = float(np.clip(dx, -extents[0] / 2, extents[0] / 2))
+            dy = float(np.clip(dy, -extents[1] / 2, extents[1] / 2))
+            self.tops[name] = (dx, dy, extents[2] / 2)
+        self.names = assembly.names
+        self.initial = sim.positions(self.names)  # t = 0: every displacement is from here
+        self.loading = False
+        self.worst = np.zeros(len(self.names))
+        self.craft_worst = 0.0
+
+    def before_step(self, sim: Simulation, rng: np.random.Generator) -> None:
+        if not self.loading and sim.time_s >= self.settle_s:
+            self.loading = True
+            for name in self.loaded:
+                sim.hold_force(name, (0.0, 0.0, -self.force_n), self.tops[name])
+
+    def after_step(self, sim: Simulation) -> None:
+        # sampled after the first step and every few steps (50 ms at 500 Hz), from t = 0 on
+        if sim.steps % sim.limits.check_every and sim.steps != 1:
+            return
+        moves = sim.positions(self.names) - self.initial
+        np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
+        self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
+
+    def evaluate(self, sim: Simulation) -> Outcome:
+        if sim.steps % sim.limits.check_every:  # the final pose, when it was not sampled
+            moves = sim.positions(self.names) - self.initial
+            np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
+            self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
+        worst_index = int(np.argmax(self.worst))
+        worst_part = self.names[worst_index]
+        measurements: dict[str, Any] = {
+            "force_n": self.force_n,
+            "loaded_parts": self.loaded,
+            "load_points_mm": {name: [round(v, 3) for v in top] for name, top in self.tops.items()},
+            "max_displacement_m": round(float(self.worst[worst_index]), 5),
+            "craft_displacement_m": round(self.craft_worst, 5),
+            "displacement_m": {
+                name: round(float(value), 5)
+                for name, value in zip(self.names, self.worst, strict=True)
+            },
+        }
+        moved = float(self.worst[worst_index])
+        if moved >= self.max_displacement_m or self.craft_worst >= self.max_displacement_m:
+            return Outcome(
+                ok=False,
+                code="physics.support.moved",
+                message=(
+                    f"Under {self.force_n:g} N pushed down on the top of "
+                    f"{', '.join(repr(n) for n in self.loaded)}, '{worst_part}' moved "
+                    f"{moved * 100:.1f} cm (the craft {self.craft_worst * 100:.1f} cm; at most "
+                    f"{self.max_displacement_m * 100:g} cm allowed): the craft tips, slides or "
+                    f"gives way. Put supports (legs, panels) under the loaded parts, spread them "
+                    f"to the corners, and fix loose parts (FIXED)."
+                ),
+                measurements=measurements,
+            )
+        return Outcome(ok=True, measurements=measurements)
+
+
+SupportTest.description = SupportTest().describe()  # with the default options
+
+function_tests.register("support.v1", SupportTest)
