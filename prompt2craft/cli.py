@@ -287,41 +287,19 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def _backend_spec(args: argparse.Namespace, configured: dict[str, Any]) -> Any:
-    """The backend named by ``--llm`` / ``--backend`` (+ ``--responses``, ``--api-base``, …);
-    ``--temperature`` alone changes the ``configured`` backend (the config's, or offline)."""
-    if args.llm and args.backend:
-        raise ConfigurationError(
-            "give either --llm MODEL (a provider model through litellm) or --backend NAME (a "
-            "registered backend), not both"
-        )
-    spec: dict[str, Any] | None = None
-    if args.llm:
-        spec = {"type": "litellm", "model": args.llm}
-        if args.api_base:
-            spec["api_base"] = args.api_base
-        if args.api_key_env:
-            spec["api_key_env"] = args.api_key_env
-        if args.reasoning_effort:
-            spec["reasoning_effort"] = args.reasoning_effort
-    elif args.backend:
-        if ":" in args.backend or "/" in args.backend:
-            raise ConfigurationError(
-                f"--backend takes a registered backend name, not {args.backend!r}: for recorded "
-                f"answers use --backend replay --responses FILE_OR_DIR; for a provider model use "
-                f"--llm MODEL (e.g. --llm openai/o4-mini-2025-04-16)"
-            )
-        spec = {"type": args.backend}
-        if args.responses:
-            spec["path"] = args.responses
-    elif args.api_base or args.api_key_env or args.reasoning_effort:
-        raise ConfigurationError(
-            "--api-base, --api-key-env and --reasoning-effort need --llm MODEL"
-        )
-    if args.responses and (spec is None or "path" not in spec):
-        raise ConfigurationError("--responses FILE_OR_DIR goes with --backend replay")
-    if args.temperature is not None:
-        spec = {**(spec or configured), "temperature": args.temperature}
-    return spec
+    """The backend the shared backend flags name (``llm.spec.backend_spec``), or None."""
+    from prompt2craft.llm.spec import backend_spec
+
+    return backend_spec(
+        llm=args.llm,
+        backend=args.backend,
+        responses=args.responses,
+        api_base=args.api_base,
+        api_key_env=args.api_key_env,
+        reasoning_effort=args.reasoning_effort,
+        temperature=args.temperature,
+        configured=configured,
+    )
 
 
 def _pipeline(args: argparse.Namespace) -> Pipeline:

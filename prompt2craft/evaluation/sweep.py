@@ -817,29 +817,35 @@ def evaluate(
     out: str | os.PathLike[str],
     config: str | os.PathLike[str] | None = None,
     llm: str | None = None,
+    backend: str | None = None,
+    responses: str | None = None,
     api_base: str | None = None,
+    api_key_env: str | None = None,
+    reasoning_effort: str | None = None,
     temperature: float | None = None,
     strategies: Sequence[str] = (),
     **options: Any,
 ) -> SweepResult:
-    """``sweep`` with pipelines made from a config file or an LLM model string (the CLI's
-    ``evaluate``): one pipeline per strategy (default: the paper's four), ``options`` go to
-    ``sweep``."""
+    """``sweep`` with pipelines made from a config file and the backend options (the CLI's
+    ``evaluate``): one pipeline per strategy (default: the paper's four); the backend options mean
+    what they mean for ``generate`` (``llm.spec.backend_spec``); ``options`` go to ``sweep``."""
+    from prompt2craft.llm.spec import backend_spec
     from prompt2craft.pipeline.pipeline import Pipeline
 
     if config is not None and llm is not None:
         raise ConfigurationError("give either --config FILE or --llm MODEL, not both")
     base = Pipeline.from_config(config) if config is not None else Pipeline()
-    backend: Any = None
-    if llm is not None:
-        backend = {"type": "litellm", "model": llm}
-        if api_base:
-            backend["api_base"] = api_base
-    elif api_base:
-        raise ConfigurationError("--api-base needs --llm MODEL")
-    if temperature is not None:
-        backend = {**(backend or base.to_config()["backend"]), "temperature": temperature}
-    if backend is not None:
-        base = base.replace(backend=backend)
+    spec = backend_spec(
+        llm=llm,
+        backend=backend,
+        responses=responses,
+        api_base=api_base,
+        api_key_env=api_key_env,
+        reasoning_effort=reasoning_effort,
+        temperature=temperature,
+        configured=base.to_config()["backend"],
+    )
+    if spec is not None:
+        base = base.replace(backend=spec)
     names = list(strategies) or list(PAPER_STRATEGIES)
     return sweep([base.replace(strategy=name) for name in names], dataset, out=out, **options)
