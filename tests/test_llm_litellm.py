@@ -32,12 +32,9 @@ from prompt2craft.errors import (
 )
 from prompt2craft.llm import LLMRequest, guard
 from prompt2craft.llm.base import llm_backends
-from prompt2craft.llm.litellm_backend import (
-    LiteLLMBackend,
-    _finish_reason,
-    _parse_retry_after,
-    redact,
-)
+from prompt2craft.llm.litellm_backend import LiteLLMBackend, _finish_reason
+from prompt2craft.llm.redact import redact
+from prompt2craft.llm.retry import parse_retry_after
 from prompt2craft.registry import to_config
 
 CANARY = "sk-canary-XYZ123"
@@ -318,15 +315,14 @@ def test_retry_after_is_honoured(loopback_llm: LoopbackLLM) -> None:
 
 def test_retry_after_is_capped_and_parsed() -> None:
     made = LiteLLMBackend("openai/x", max_backoff_s=2.0)
-    assert made._delay(0, 30.0) == 2.0
-    assert _parse_retry_after({"Retry-After": "3"}) == 3.0
-    assert _parse_retry_after({"retry-after-ms": "250"}) == 0.25
-    assert _parse_retry_after({"Retry-After": "Wed, 21 Oct 2015 07:28:00 GMT"}) == 0.0  # past
-    assert _parse_retry_after({"Retry-After": "soon"}) is None
-    assert _parse_retry_after(None) is None
-    waits = [
-        LiteLLMBackend("openai/x", backoff_s=1.0, max_backoff_s=5)._delay(k, None) for k in range(5)
-    ]
+    assert made.retry_policy.delay(0, 30.0) == 2.0
+    assert parse_retry_after({"Retry-After": "3"}) == 3.0
+    assert parse_retry_after({"retry-after-ms": "250"}) == 0.25
+    assert parse_retry_after({"Retry-After": "Wed, 21 Oct 2015 07:28:00 GMT"}) == 0.0  # past
+    assert parse_retry_after({"Retry-After": "soon"}) is None
+    assert parse_retry_after(None) is None
+    policy = LiteLLMBackend("openai/x", backoff_s=1.0, max_backoff_s=5).retry_policy
+    waits = [policy.delay(k, None) for k in range(5)]
     assert 1.0 <= waits[0] <= 1.1 and 2.0 <= waits[1] <= 2.2 and waits[3] == waits[4] == 5.0
 
 
@@ -493,9 +489,9 @@ def test_redact_hides_known_keys_and_key_shaped_text() -> None:
 
 
 def test_the_log_filter_redacts_messages_and_tracebacks() -> None:
-    import prompt2craft.llm.litellm_backend as module
+    import prompt2craft.llm.redact as module
 
-    module._remember_secret("my-secret-value-1")
+    module.remember_secret("my-secret-value-1")
     record = logging.LogRecord(
         "x", logging.ERROR, __file__, 1, "key %s", ("my-secret-value-1",), None
     )
@@ -503,7 +499,7 @@ def test_the_log_filter_redacts_messages_and_tracebacks() -> None:
         raise RuntimeError("trace my-secret-value-1")
     except RuntimeError:
         record.exc_info = sys.exc_info()
-    assert module._FILTER.filter(record)
+    assert module.REDACTING_FILTER.filter(record)
     text = logging.Formatter().format(record)
     assert "my-secret-value-1" not in text
     assert "key ***" in text and "RuntimeError: trace ***" in text

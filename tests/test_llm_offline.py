@@ -16,9 +16,13 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, LLMError, UnknownComponentError
-from prompt2craft.llm import LLMRequest, LLMResponse, get_backend, offline
+from prompt2craft.llm import LLMRequest, LLMResponse, get_backend
 from prompt2craft.llm.base import llm_backends
-from prompt2craft.llm.offline import ReplayBackend, ScriptedBackend, TemplatePlanner
+from prompt2craft.llm.offline import replay
+from prompt2craft.llm.offline.planner import TemplatePlanner
+from prompt2craft.llm.offline.replay import MAX_REPLAY_FILE_BYTES, ReplayBackend
+from prompt2craft.llm.offline.scripted import ScriptedBackend
+from prompt2craft.llm.offline.variations import SIMILAR_SIZE
 
 
 def request(
@@ -128,7 +132,7 @@ def test_variations_are_seeded_by_the_request_only() -> None:
 
 def test_variations_do_not_depend_on_the_process_hash_seed() -> None:
     code = (
-        "from prompt2craft.llm.offline import TemplatePlanner\n"
+        "from prompt2craft.llm.offline.planner import TemplatePlanner\n"
         "from prompt2craft.llm import LLMRequest\n"
         "r = LLMRequest(messages=({'role': 'user', 'content': 'x'},), category='bus', "
         "attempt=1, sample=2, seed=3)\n"
@@ -177,7 +181,7 @@ def test_variations_swap_similar_objects_of_the_same_kind() -> None:
                 for a, b in zip(
                     sorted(scene[old].dimensions), sorted(scene[new].dimensions), strict=True
                 ):
-                    assert abs(a - b) / max(a, b) <= offline.SIMILAR_SIZE
+                    assert abs(a - b) / max(a, b) <= SIMILAR_SIZE
     assert swaps >= 5
     text = TemplatePlanner(temperature=1.0, fenced=True).complete(request("truck", seed=4)).text
     assert text.count("```json") == 1 and not text.startswith("[")
@@ -276,7 +280,7 @@ def test_replay_refuses_a_too_large_file_before_reading_it(
 ) -> None:
     big = tmp_path / "big.json"
     with open(big, "wb") as file:
-        file.truncate(offline.MAX_REPLAY_FILE_BYTES + 1)  # sparse: no disk, no time
+        file.truncate(MAX_REPLAY_FILE_BYTES + 1)  # sparse: no disk, no time
     reads: list[int] = []
     real_read = os.read
     monkeypatch.setattr(os, "read", lambda fd, n: reads.append(n) or real_read(fd, n))
@@ -284,7 +288,7 @@ def test_replay_refuses_a_too_large_file_before_reading_it(
         ReplayBackend(path=big)
     assert reads == []
     monkeypatch.undo()
-    monkeypatch.setattr(offline, "MAX_REPLAY_FILE_BYTES", 10)
+    monkeypatch.setattr(replay, "MAX_REPLAY_FILE_BYTES", 10)
     (tmp_path / "f").mkdir()
     (tmp_path / "f" / "1.txt").write_text("x" * 11)
     with pytest.raises(ConfigurationError, match=r"1.txt.*11 bytes"):

@@ -1,26 +1,11 @@
 """The mesh-fitting baseline (the paper's PartCrafter* after the generator): a part-segmented mesh
 -> axis-aligned cuboids and cylinders -> scene objects -> a posed plan in our format, judged.
 
-Every rule is documented in ``docs/baseline.md``; in short:
-
-1. **Read** one GLB/glTF scene (a node per part) or a folder of part meshes (OBJ, STL, PLY, OFF,
-   GLB), each file size-bounded; glTF files are Y-up and are rotated into the craft frame
-   (X front, Y left, Z up) unless ``frame="craft"``.
-2. **Filter**: drop parts whose volume is below ``1e-5`` of the whole mesh's bounding-box volume
-   (if none is left, keep the parts with at least 100 vertices); **split** each part into its
-   connected components and filter the components the same way.
-3. **Fit** each part to a box or a cylinder along X, Y or Z (its axis-aligned bounding box), the
-   candidate with the smallest symmetric Chamfer distance between the part's surface and the
-   primitive's, relative to the bounding-box diagonal.
-4. **Scale and objects**: one scale (mm per mesh unit) for the whole mesh, the candidate that
-   minimises the summed log-ratio distance of every part to its best object; each part takes that
-   object (same shape), oriented so its sorted dimensions follow the part's.
-5. **Connections**: a spanning tree grown from the largest part, touching pairs first (boxes
-   within ``tolerance`` of the craft's size), each edge a FIXED Surface contact on the face of
-   least penetration / largest separation, with the align tokens nearest the fitted offset.
-6. **exec_function** by the category's function: rolling, horizontal cylinders on the ground;
-   support, the top-most large part(s); hit, the part farthest from the centroid along the
-   craft's longest axis; any other, the largest part.
+Read the parts (a GLB/glTF node or a mesh file each, size-bounded, into the craft frame), filter
+and split them, fit each to a box or an axis-aligned cylinder, choose one scale and each part's
+object, connect them by a spanning tree of FIXED Surface contacts (built with the plan-edit
+vocabulary, ``prompt2craft.model.edits``) and choose the ``exec_function`` parts by the
+category's function. Every rule is in ``docs/baseline.md``.
 """
 
 from __future__ import annotations
@@ -30,7 +15,7 @@ import json
 import math
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -39,6 +24,16 @@ import numpy as np
 
 from prompt2craft.errors import ConfigurationError, MeshError
 from prompt2craft.files import MiB, read_bounded
+from prompt2craft.model.edits import (
+    CYLINDER_AXES,
+    Connect,
+    align_key,
+    apply_edits,
+    face_token,
+    next_free_name,
+    oriented_dimensions,
+)
+from prompt2craft.model.plan import compact_number
 
 if TYPE_CHECKING:  # pragma: no cover
     import trimesh
@@ -47,7 +42,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from prompt2craft.model.verdict import Verdict
 from prompt2craft.registry import Registry
 
-part_generators: Registry[Any] = Registry(
+PartGenerator = Callable[[str | os.PathLike[str]], str | os.PathLike[str]]
+"""An image-to-parts model: ``generator(image_path) -> path`` of a part-segmented mesh."""
+
+part_generators: Registry[Callable[..., PartGenerator]] = Registry(
     "part_generators", builtin_modules=("prompt2craft.evaluation.baseline",)
 )
 """Part generators (image-to-parts models in front of the mesh-fitting baseline): factories of
@@ -72,10 +70,6 @@ MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".stl", ".ply", ".off")
 Frame = Literal["auto", "craft", "gltf"]
 
 _FIT_SAMPLES = 2000
-_FACES = {(0, 1): "FRONT", (0, -1): "BACK", (1, 1): "LEFT", (1, -1): "RIGHT", (2, 1): "TOP"}
-_FACES[(2, -1)] = "BOTTOM"
-_AXES = ("FRONT_BACK", "LEFT_RIGHT", "TOP_BOTTOM")
-_ALIGN_KEYS = ("align_x", "align_y", "align_z")
 
 
 @dataclass
@@ -335,17 +329,13 @@ def fit_primitive(name: str, source: str, mesh: trimesh.Trimesh, seed: int = 0) 
 # -- objects ------------------------------------------------------------------------------------
 
 
-def _object_dims(obj: Any) -> tuple[float, ...]:
-    return tuple(obj.dimensions)
-
-
 def object_distance(primitive: Primitive, obj: Any, scale: float) -> float:
     """Log-ratio distance of a scaled primitive to an object of the same shape: cuboids,
     ``sum_i |log(s a_i / b_i)|`` over sorted dimensions; cylinders, ``2 |log(s d / D)| +
     |log(s l / L)|`` (the diameter counts for both cross axes). Other shapes: ``inf``."""
     if obj.shape != primitive.shape:
         return math.inf
-    mine, theirs = primitive.dimensions, _object_dims(obj)
+    mine, theirs = primitive.dimensions, tuple(obj.dimensions)
     weights = (1.0, 1.0, 1.0) if primitive.axis is None else (2.0, 1.0)
     return float(
         sum(w * abs(math.log(scale * a / b)) for w, a, b in zip(weights, mine, theirs, strict=True))
@@ -360,7 +350,7 @@ def choose_scale(primitives: list[Primitive], scene: Scene) -> float:
     shapes = {p.shape for p in primitives}
     candidates = sorted(
         {
-            max(_object_dims(o)) / max(p.dimensions)
+            max(o.dimensions) / max(p.dimensions)
             for p in primitives
             for o in objects
             if o.shape in shapes and max(p.dimensions) > 0
@@ -380,14 +370,10 @@ def choose_scale(primitives: list[Primitive], scene: Scene) -> float:
 
 
 def _orientation(primitive: Primitive, obj: Any) -> Any:
+    """A cylinder's fitted axis; a cuboid's object dimensions in the order of its extents."""
     if primitive.axis is not None:
-        return _AXES[primitive.axis]
-    order = sorted(range(3), key=lambda i: (-primitive.extents[i], i))
-    dims = sorted(obj.size_mm, reverse=True)
-    orientation = [0.0, 0.0, 0.0]
-    for rank, axis in enumerate(order):
-        orientation[axis] = dims[rank]
-    return [int(d) if float(d).is_integer() else d for d in orientation]
+        return CYLINDER_AXES[primitive.axis]
+    return oriented_dimensions(primitive.extents, [compact_number(d) for d in obj.size_mm])
 
 
 # -- plan ---------------------------------------------------------------------------------------
@@ -396,12 +382,9 @@ def _orientation(primitive: Primitive, obj: Any) -> Any:
 def _plan_name(source: str, used: set[str]) -> str:
     stem = re.sub(r"[^A-Za-z0-9]+", "_", source).strip("_")[:40] or "Part"
     stem = stem[0].upper() + stem[1:] if stem[0].isalpha() else f"Part_{stem}"
-    stem = re.sub(r"_[0-9]+$", "", stem) or "Part"
-    index = 1
-    while f"{stem}_{index}" in used:
-        index += 1
-    used.add(f"{stem}_{index}")
-    return f"{stem}_{index}"
+    name = next_free_name(re.sub(r"_[0-9]+$", "", stem) or "Part", used)
+    used.add(name)
+    return name
 
 
 def _separation(low_p: Any, high_p: Any, low_q: Any, high_q: Any) -> tuple[float, int, int]:
@@ -460,7 +443,7 @@ def build_plan(
     function: str | None,
     tolerance: float = 0.02,
 ) -> list[dict[str, Any]]:
-    """The posed plan: a spanning tree of FIXED Surface contacts (see the module docstring)."""
+    """The posed plan: a spanning tree of FIXED Surface contacts (``docs/baseline.md``, rule 7)."""
     names = [p.name for p in primitives]
     by_name = {p.name: p for p in primitives}
     fitted_low = {
@@ -483,7 +466,7 @@ def build_plan(
             extents[p.name] = e
     root = max(names, key=lambda n: (by_name[n].volume * scale**3, n))
     centers = {root: scale * np.array(by_name[root].center)}
-    connections: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
+    connections: list[Connect] = []
     while len(centers) < len(names):
         best_key, best = None, None
         for name_p in names:
@@ -501,12 +484,7 @@ def build_plan(
         eP, eQ, cq = extents[name_p], extents[name_q], centers[name_q]
         center = np.zeros(3)
         center[axis] = cq[axis] + sign * (eP[axis] + eQ[axis]) / 2
-        connection: dict[str, Any] = {
-            "to_part": name_q,
-            "contact_type": "Surface",
-            "type": "FIXED",
-            "to_face": _FACES[(axis, sign)],
-        }
+        aligns: dict[str, str] = {}
         offset = scale * (np.array(by_name[name_p].center) - np.array(by_name[name_q].center))
         for i in range(3):
             if i == axis:
@@ -514,28 +492,27 @@ def build_plan(
             target = cq[i] + offset[i]
             options = [
                 ("CENTER", cq[i]),
-                (_FACES[(i, 1)], cq[i] + (eQ[i] - eP[i]) / 2),
-                (_FACES[(i, -1)], cq[i] - (eQ[i] - eP[i]) / 2),
+                (face_token(i, 1), cq[i] + (eQ[i] - eP[i]) / 2),
+                (face_token(i, -1), cq[i] - (eQ[i] - eP[i]) / 2),
             ]
             token, value = min(options, key=lambda o: abs(o[1] - target))
-            connection[_ALIGN_KEYS[i]] = token
+            aligns[align_key(i)] = token
             center[i] = value
         centers[name_p] = center
-        connections[name_p].append(connection)
+        connections.append(Connect(name_p, name_q, face_token(axis, sign), **aligns))
     exec_parts = _exec_parts(function, names, by_name, centers, extents, tolerance_mm)
-    plan = []
-    for p in primitives:
-        plan.append(
-            {
-                "Name": p.name,
-                "Available_obj": objects[p.name].name,
-                "Orientation": _orientation(p, objects[p.name]),
-                "Modifications": [],
-                "Connections": connections[p.name],
-                "exec_function": p.name in exec_parts,
-            }
-        )
-    return plan
+    plan = [
+        {
+            "Name": p.name,
+            "Available_obj": objects[p.name].name,
+            "Orientation": _orientation(p, objects[p.name]),
+            "Modifications": [],
+            "Connections": [],
+            "exec_function": p.name in exec_parts,
+        }
+        for p in primitives
+    ]
+    return apply_edits(plan, connections)
 
 
 def baseline(
@@ -573,9 +550,8 @@ def baseline(
 
     cat = get_category(category)
     function = function or cat.function
-    if scale is not None and not (isinstance(scale, (int, float)) and math.isfinite(scale)):
-        raise ConfigurationError(f"scale must be a positive number (mm per unit), got {scale!r}")
-    if scale is not None and scale <= 0:
+    number = isinstance(scale, (int, float)) and math.isfinite(scale)
+    if scale is not None and not (number and scale > 0):
         raise ConfigurationError(f"scale must be a positive number (mm per unit), got {scale!r}")
     if not (isinstance(tolerance, (int, float)) and 0 <= tolerance < 1):
         raise ConfigurationError(f"tolerance must be in [0, 1), got {tolerance!r}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 from prompt2craft.errors import RegistryError
@@ -17,9 +18,14 @@ def _check_llm_backend(name: str, obj: Any) -> None:
         )
 
 
-llm_backends: Registry[Any] = Registry(
+llm_backends: Registry[Callable[..., LLMBackend]] = Registry(
     "llm_backends",
-    builtin_modules=("prompt2craft.llm.offline", "prompt2craft.llm.litellm_backend"),
+    builtin_modules=(
+        "prompt2craft.llm.offline.planner",
+        "prompt2craft.llm.offline.replay",
+        "prompt2craft.llm.offline.scripted",
+        "prompt2craft.llm.litellm_backend",
+    ),
     check=_check_llm_backend,
 )
 """LLM backends: factories taking keyword options and returning an object with ``complete``."""

@@ -1,4 +1,9 @@
-"""The litellm backend: any provider (OpenAI, Anthropic, Gemini, Ollama, …) by one model string."""
+"""The litellm backend: any provider (OpenAI, Anthropic, Gemini, Ollama, …) by one model string.
+
+litellm is imported on the first call. Keys are redacted by ``llm.redact``, failed tries retried
+by the ``llm.retry`` policy, and litellm's exceptions mapped to our errors by
+``llm.litellm_errors``.
+"""
 
 from __future__ import annotations
 
@@ -7,53 +12,32 @@ import copy
 import logging
 import math
 import os
-import random
 import re
 import threading
 import time
 import warnings
-from collections.abc import Iterable, Iterator
-from email.utils import parsedate_to_datetime
 from typing import Any
 
-from prompt2craft.errors import (
-    ConfigurationError,
-    LLMAuthenticationError,
-    LLMBadRequestError,
-    LLMConnectionError,
-    LLMError,
-    LLMRateLimitError,
-    LLMServerError,
-    LLMTimeoutError,
-)
+from prompt2craft.errors import ConfigurationError, LLMAuthenticationError, LLMError
 from prompt2craft.llm.base import llm_backends
 from prompt2craft.llm.guard import check_network_llm
+from prompt2craft.llm.litellm_errors import classify, message_of, to_llm_error
+from prompt2craft.llm.redact import (
+    FILTERED_LOGGERS,
+    PROVIDER_KEY_VARIABLES,
+    REDACTED,
+    REDACTING_FILTER,
+    Secret,
+    redact,
+    remember_secret,
+)
+from prompt2craft.llm.retry import RetryPolicy, retry_after
 from prompt2craft.model.exchange import FinishReason, LLMRequest, LLMResponse
 
 logger = logging.getLogger(__name__)
 
-REDACTED = "***"
-"""What a redacted key is replaced with."""
-
 REASONING_EFFORTS = ("none", "minimal", "low", "medium", "high", "xhigh")
 """Allowed ``reasoning_effort`` values (others can still be sent through ``params``)."""
-
-PROVIDER_KEY_VARIABLES: dict[str, str] = {
-    "openai": "OPENAI_API_KEY",
-    "anthropic": "ANTHROPIC_API_KEY",
-    "gemini": "GEMINI_API_KEY",
-    "mistral": "MISTRAL_API_KEY",
-    "groq": "GROQ_API_KEY",
-    "deepseek": "DEEPSEEK_API_KEY",
-    "xai": "XAI_API_KEY",
-    "openrouter": "OPENROUTER_API_KEY",
-    "together_ai": "TOGETHERAI_API_KEY",
-    "cohere": "COHERE_API_KEY",
-    "azure": "AZURE_API_KEY",
-    "fireworks_ai": "FIREWORKS_AI_API_KEY",
-    "perplexity": "PERPLEXITYAI_API_KEY",
-}
-"""The environment variable litellm reads each provider's key from (the first hint we give)."""
 
 NO_KEY_PLACEHOLDER = "no-key"
 """Sent as the key to an OpenAI-compatible ``api_base`` when no key is configured at all."""
@@ -96,89 +80,7 @@ _FINISH_REASONS: dict[str, FinishReason] = {
     "error": "error",
 }
 
-_RETRYABLE = ("rate_limit", "server", "timeout", "connection")
-
 _ENV_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-# ----------------------------------------------------------------------------- redaction
-
-_secrets: set[str] = set()
-_secrets_lock = threading.Lock()
-
-_PATTERNS: tuple[tuple[re.Pattern[str], str], ...] = (
-    (re.compile(r"\bsk-[A-Za-z0-9_\-*.]{4,}"), REDACTED),  # OpenAI / Anthropic style keys
-    (re.compile(r"\bAIza[0-9A-Za-z_\-]{20,}"), REDACTED),  # Google API keys
-    (re.compile(r"(?i)(\bbearer\s+)[^\s\"',;]+"), r"\1" + REDACTED),
-    (
-        re.compile(
-            r"(?i)(\b(?:api[_-]?key|x-api-key|x-goog-api-key|authorization)[\"']?\s*[:=]\s*[\"']?)"
-            r"(?!bearer\b)[^\s\"',&}]+"
-        ),
-        r"\1" + REDACTED,
-    ),
-    (re.compile(r"([?&](?:key|api_key|token)=)[^&\s\"']+"), r"\1" + REDACTED),
-    (re.compile(r"(://)[^/\s:@]+:[^/\s@]+@"), r"\1" + REDACTED + "@"),  # user:password@host
-)
-
-
-def _remember_secret(secret: str | None) -> None:
-    if secret and len(secret) >= 6:
-        with _secrets_lock:
-            _secrets.add(secret)
-
-
-def _current_secrets(extra: Iterable[str] = ()) -> list[str]:
-    with _secrets_lock:
-        found = set(_secrets)
-    for name in PROVIDER_KEY_VARIABLES.values():
-        value = os.environ.get(name)
-        if value and len(value) >= 6:
-            found.add(value)
-    found.update(s for s in extra if s and len(s) >= 6)
-    return sorted(found, key=len, reverse=True)  # longest first: no partial leftovers
-
-
-def redact(text: str, secrets: Iterable[str] = (), *, patterns: bool = True) -> str:
-    """``text`` with every known API key (and anything shaped like one) replaced by ``***``.
-
-    Args:
-        text: Any message, exception text or log line.
-        secrets: Further exact strings to hide (keys given to backends and the values of the
-            providers' key variables are always hidden).
-        patterns: Also hide key-shaped text (``sk-...``, ``Bearer ...``, ``api_key=...``);
-            False hides only exact known keys (used for model answers).
-    """
-    if not isinstance(text, str):
-        text = str(text)
-    for secret in _current_secrets(secrets):
-        text = text.replace(secret, REDACTED)
-    if patterns:
-        for pattern, replacement in _PATTERNS:
-            text = pattern.sub(replacement, text)
-    return text
-
-
-class _RedactingFilter(logging.Filter):
-    """Redacts keys from every record of the logger it is attached to (message and traceback)."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        try:
-            message = record.getMessage()
-        except Exception:  # a malformed record is not ours to fix
-            return True
-        cleaned = redact(message)
-        if cleaned != message:
-            record.msg, record.args = cleaned, None
-        if record.exc_info:
-            record.exc_text = redact(logging.Formatter().formatException(record.exc_info))
-            record.exc_info = None
-        elif record.exc_text:
-            record.exc_text = redact(record.exc_text)
-        return True
-
-
-_FILTERED_LOGGERS = ("LiteLLM", "LiteLLM Router", "LiteLLM Proxy", "litellm", "httpx", "openai")
-_FILTER = _RedactingFilter()
 
 # ----------------------------------------------------------------------------- lazy import
 
@@ -203,29 +105,15 @@ def _load_litellm() -> Any:
             litellm.suppress_debug_info = True  # no "Give Feedback / Get Help" banner on stdout
             if hasattr(litellm, "telemetry"):
                 litellm.telemetry = False
-            for name in (*_FILTERED_LOGGERS, __name__):
+            for name in (*FILTERED_LOGGERS, __name__):
                 log = logging.getLogger(name)
-                if _FILTER not in log.filters:
-                    log.addFilter(_FILTER)
+                if REDACTING_FILTER not in log.filters:
+                    log.addFilter(REDACTING_FILTER)
             _litellm = litellm
     return _litellm
 
 
 # ----------------------------------------------------------------------------- the backend
-
-
-class _Secret:
-    """Holds a key; its repr and str are ``***`` (so ``vars(backend)`` dumps do not show it)."""
-
-    __slots__ = ("value",)
-
-    def __init__(self, value: str) -> None:
-        self.value = value
-
-    def __repr__(self) -> str:
-        return REDACTED
-
-    __str__ = __repr__
 
 
 class LiteLLMBackend:
@@ -305,8 +193,8 @@ class LiteLLMBackend:
             )
         self.model = model.strip()
         self.api_base = api_base.strip().rstrip("/") if api_base is not None else None
-        self._api_key = _Secret(api_key) if api_key is not None else None
-        _remember_secret(api_key)
+        self._api_key = Secret(api_key) if api_key is not None else None
+        remember_secret(api_key)
         self.api_key_env = api_key_env
         self.timeout_s = _number("timeout_s", timeout_s, minimum=0.0, exclusive=True)
         self.max_retries = _integer("max_retries", max_retries, minimum=0)
@@ -393,7 +281,7 @@ class LiteLLMBackend:
         key = self._before_call()
         litellm = _load_litellm()
         kwargs = self._prepare(request, litellm, key)
-        attempts = _Attempts(self)
+        attempts = _Attempts(self, litellm)
         while True:
             try:
                 raw = litellm.completion(**kwargs)
@@ -410,7 +298,7 @@ class LiteLLMBackend:
         key = self._before_call()
         litellm = _litellm if _litellm is not None else await asyncio.to_thread(_load_litellm)
         kwargs = self._prepare(request, litellm, key)
-        attempts = _Attempts(self)
+        attempts = _Attempts(self, litellm)
         while True:
             try:
                 raw = await litellm.acompletion(**kwargs)
@@ -482,7 +370,7 @@ class LiteLLMBackend:
                     f"variable that is not set or empty: set {self.api_key_env} to the key "
                     f"(nothing was sent)"
                 )
-            _remember_secret(value)
+            remember_secret(value)
             return value
         return None
 
@@ -516,12 +404,10 @@ class LiteLLMBackend:
 
     # ------------------------------------------------------------------ retries and errors
 
-    def _delay(self, retry: int, retry_after: float | None) -> float:
-        """Seconds to wait before retry number ``retry`` (0-based)."""
-        if retry_after is not None:
-            return min(max(retry_after, 0.0), self.max_backoff_s)
-        wait = self.backoff_s * 2.0 ** min(retry, 60) * (1.0 + 0.1 * random.random())
-        return min(wait, self.max_backoff_s)
+    @property
+    def retry_policy(self) -> RetryPolicy:
+        """How failed tries are retried: ``max_retries``, ``backoff_s``, ``max_backoff_s``."""
+        return RetryPolicy(self.max_retries, self.backoff_s, self.max_backoff_s)
 
     def _where(self) -> str:
         target = f"litellm model {self.model!r}"
@@ -544,75 +430,34 @@ class LiteLLMBackend:
         return PROVIDER_KEY_VARIABLES.get(provider, f"{provider.upper()}_API_KEY")
 
     def _error(self, kind: str, error: BaseException, tries: int, status: int | None) -> LLMError:
-        detail = redact(_message_of(error))
-        tried = f"{tries} {'try' if tries == 1 else 'tries'}"
-        http = f"HTTP {status}" if status else "no HTTP status"
-        where = self._where()
-        if kind == "auth":
-            return LLMAuthenticationError(
-                f"{where}: the credentials were refused or missing ({http}) after {tried}, not "
-                f"retried: {detail}. To fix: {self._key_hint()}."
-            )
-        if kind == "bad_request":
-            return LLMBadRequestError(
-                f"{where}: the provider refused the request ({http}) after {tried}, not "
-                f"retried: {detail}. Check the model name (a litellm model string such as "
-                f"'openai/gpt-4o', 'anthropic/claude-sonnet-4-5', 'gemini/gemini-2.5-pro') and the "
-                f"parameters (max_tokens, temperature, reasoning_effort, params; "
-                f"params={{'drop_params': True}} lets litellm drop unsupported ones)."
-            )
-        if kind == "rate_limit":
-            return LLMRateLimitError(
-                f"{where}: still rate-limited (HTTP 429) after {tried}: {detail}. Lower the "
-                f"request rate or concurrency, raise max_retries / max_backoff_s, or check the "
-                f"account's quota."
-            )
-        if kind == "timeout":
-            return LLMTimeoutError(
-                f"{where}: no answer within timeout_s={self.timeout_s:g} s, after {tried}: "
-                f"{detail}. Raise timeout_s (reasoning models can need minutes) or check that "
-                f"the server is not overloaded."
-            )
-        if kind == "connection":
-            url = redact(self.api_base) if self.api_base else "the provider's endpoint"
-            fix = (
-                f"check the URL (api_base={url}) and that the server is running"
-                if self.api_base
-                else "check the network, proxy and the provider's status"
-            )
-            return LLMConnectionError(
-                f"{where}: cannot connect to {url} after {tried}: {detail}. To fix: {fix}."
-            )
-        if kind == "server":
-            return LLMServerError(
-                f"{where}: the provider kept failing ({http}) after {tried}: {detail}. Try again "
-                f"later or raise max_retries."
-            )
-        return LLMError(
-            f"{where}: the call failed after {tried} ({type(error).__name__}): {detail}"
-        )
+        return to_llm_error(
+            kind, error, tries, status, where=self._where(), key_hint=self._key_hint(),
+            timeout_s=self.timeout_s, api_base=self.api_base,
+        )  # fmt: skip
 
 
 class _Attempts:
     """The retry state of one call, shared by ``complete`` and ``acomplete``."""
 
-    def __init__(self, backend: LiteLLMBackend) -> None:
+    def __init__(self, backend: LiteLLMBackend, litellm: Any) -> None:
         self.backend = backend
+        self.litellm = litellm
+        self.policy = backend.retry_policy
         self.failures = 0
         self.start = time.perf_counter()
 
     def failed(self, error: BaseException) -> float | LLMError:
         """Count a failed try: the seconds to wait before the next, or the error to raise."""
         self.failures += 1
-        kind, status = _classify(error)
+        kind, status = classify(error, self.litellm)
         backend = self.backend
-        if kind in _RETRYABLE and self.failures <= backend.max_retries:
-            delay = backend._delay(self.failures - 1, _retry_after(error))
+        if self.policy.retries(kind, self.failures):
+            delay = self.policy.delay(self.failures - 1, retry_after(error))
             logger.info(
                 "%s: %s (%s); retry %d of %d in %.2f s",
                 backend._where(),
                 kind.replace("_", " "),
-                redact(_message_of(error))[:300],
+                redact(message_of(error))[:300],
                 self.failures,
                 backend.max_retries,
                 delay,
@@ -691,125 +536,6 @@ def _cost(litellm: Any, raw: Any) -> float | None:
     if isinstance(cost, (int, float)) and not isinstance(cost, bool) and math.isfinite(cost):
         return float(cost) if cost >= 0 else None
     return None
-
-
-def _chain(error: BaseException) -> Iterator[BaseException]:
-    seen: set[int] = set()
-    current: BaseException | None = error
-    while current is not None and id(current) not in seen and len(seen) < 20:
-        seen.add(id(current))
-        yield current
-        current = current.__cause__ or current.__context__
-
-
-def _status(error: BaseException) -> int | None:
-    status = getattr(error, "status_code", None)
-    if isinstance(status, int) and not isinstance(status, bool):
-        return status
-    response_status = getattr(getattr(error, "response", None), "status_code", None)
-    return response_status if isinstance(response_status, int) else None
-
-
-def _classify(error: BaseException) -> tuple[str, int | None]:
-    """``(kind, HTTP status)``: kind is auth, bad_request, rate_limit, timeout, server,
-    connection or other."""
-    import httpx
-    import openai
-
-    chain = list(_chain(error))
-    status = _status(error)
-    timeouts = (TimeoutError, httpx.TimeoutException, openai.APITimeoutError)
-    if any(isinstance(e, timeouts) for e in chain) or _litellm_is(error, "Timeout"):
-        return "timeout", status
-    connection = (ConnectionError, httpx.TransportError, openai.APIConnectionError)
-    if any(isinstance(e, connection) for e in chain) or _litellm_is(error, "APIConnectionError"):
-        return "connection", status
-    for link in chain:  # the client refused before sending (e.g. no key at all)
-        if isinstance(link, openai.OpenAIError) and not isinstance(link, openai.APIError):
-            text = str(link).lower()
-            if "api_key" in text or "credential" in text:
-                return "auth", None
-            return "other", None
-    if status is not None:
-        if status in (401, 403):
-            return "auth", status
-        if status == 408:
-            return "timeout", status
-        if status == 429:
-            return "rate_limit", status
-        if status >= 500:
-            return "server", status
-        if 400 <= status < 500:
-            return "bad_request", status
-    if _litellm_is(error, "AuthenticationError") or _litellm_is(error, "PermissionDeniedError"):
-        return "auth", status
-    if _litellm_is(error, "RateLimitError"):
-        return "rate_limit", status
-    if _litellm_is(error, "BadRequestError") or _litellm_is(error, "NotFoundError"):
-        return "bad_request", status
-    return "other", status
-
-
-def _litellm_is(error: BaseException, name: str) -> bool:
-    cls = getattr(_litellm, name, None) if _litellm is not None else None
-    return isinstance(cls, type) and isinstance(error, cls)
-
-
-def _retry_after(error: BaseException) -> float | None:
-    """The wait a ``Retry-After`` (or ``retry-after-ms``) header asks for (s), if any."""
-    for link in _chain(error):
-        candidates = (
-            getattr(link, "litellm_response_headers", None),
-            getattr(getattr(link, "response", None), "headers", None),
-            getattr(link, "headers", None),
-        )
-        for headers in candidates:
-            wait = _parse_retry_after(headers)
-            if wait is not None:
-                return wait
-    return None
-
-
-def _parse_retry_after(headers: Any) -> float | None:
-    if not headers:
-        return None
-    try:
-        lowered = {str(k).lower(): str(v) for k, v in dict(headers).items()}
-    except Exception:
-        return None
-    milliseconds = lowered.get("retry-after-ms")
-    if milliseconds is not None:
-        try:
-            wait = float(milliseconds) / 1000.0
-            if math.isfinite(wait):
-                return max(wait, 0.0)
-        except ValueError:
-            pass
-    value = lowered.get("retry-after")
-    if value is None:
-        return None
-    try:
-        wait = float(value)
-        return max(wait, 0.0) if math.isfinite(wait) else None
-    except ValueError:
-        pass
-    try:
-        when = parsedate_to_datetime(value)
-    except (TypeError, ValueError):
-        return None
-    return max(when.timestamp() - time.time(), 0.0)
-
-
-_CLASS_PREFIX = re.compile(r"^(?:litellm\.)?[A-Za-z]*(?:Error|Timeout):\s*")
-
-
-def _message_of(error: BaseException) -> str:
-    """The provider's message without litellm's repeated class-name prefixes or a final period."""
-    text = str(error).strip()
-    for _ in range(3):
-        text = _CLASS_PREFIX.sub("", text)
-    text = text.rstrip(" .") or type(error).__name__
-    return text if len(text) <= 1000 else text[:1000] + " ..."
 
 
 def _spec_attribute() -> str:

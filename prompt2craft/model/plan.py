@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from enum import Enum
 from typing import Annotated, Any, TypeVar
 
@@ -70,6 +70,11 @@ class Face(str, Enum):
         """The face on the other side of the same axis."""
         return _FACE_OPPOSITE[self]
 
+    @classmethod
+    def on(cls, axis: int, sign: int) -> Face:
+        """The face on the ``sign`` side (+1 or -1) of ``axis`` (0 = X, 1 = Y, 2 = Z)."""
+        return next(face for face in cls if face.axis == axis and face.sign == sign)
+
 
 _FACE_AXIS = {Face.FRONT: 0, Face.BACK: 0, Face.LEFT: 1, Face.RIGHT: 1, Face.TOP: 2, Face.BOTTOM: 2}
 _FACE_OPPOSITE = {
@@ -117,6 +122,11 @@ class CylinderAxis(str, Enum):
     def axis(self) -> int:
         """Index of the axis: 0 = X, 1 = Y, 2 = Z."""
         return {"FRONT_BACK": 0, "LEFT_RIGHT": 1, "TOP_BOTTOM": 2}[self.value]
+
+    @classmethod
+    def along(cls, axis: int) -> CylinderAxis:
+        """The direction along ``axis`` (0 = X, 1 = Y, 2 = Z)."""
+        return next(direction for direction in cls if direction.axis == axis)
 
 
 class ContactType(str, Enum):
@@ -488,7 +498,7 @@ class Part(_PlanModel):
     def _compact_orientation(self, orientation: Any) -> Any:
         if isinstance(orientation, CylinderAxis):
             return orientation.value
-        return [int(d) if float(d).is_integer() else d for d in orientation]
+        return [compact_number(d) for d in orientation]
 
     @property
     def part_type(self) -> str:
@@ -556,18 +566,7 @@ class CraftPlan(RootModel[tuple[Part, ...]]):
         parts = self.model_dump(mode="json", by_alias=True, exclude_none=True)
         if indent is None:
             return json.dumps(parts)
-        pad, inner = " " * indent, " " * (2 * indent)
-        blocks = []
-        for part in parts:
-            fields = []
-            for key, value in part.items():
-                if isinstance(value, list) and value and isinstance(value[0], dict):
-                    items = ",\n".join(f"{inner}{pad}{json.dumps(item)}" for item in value)
-                    fields.append(f"{inner}{json.dumps(key)}: [\n{items}\n{inner}]")
-                else:
-                    fields.append(f"{inner}{json.dumps(key)}: {json.dumps(value)}")
-            blocks.append(f"{pad}{{\n" + ",\n".join(fields) + f"\n{pad}}}")
-        return "[\n" + ",\n".join(blocks) + "\n]"
+        return plan_json_text(parts, indent)
 
     def __len__(self) -> int:
         return len(self.root)
@@ -596,6 +595,30 @@ class CraftPlan(RootModel[tuple[Part, ...]]):
                     f"{connection.type.value}, {where})"
                 )
         return "\n".join(lines)
+
+
+def compact_number(value: float) -> float:
+    """A dimension as the templates write it: ``120.0`` -> ``120`` (whole mm as integers)."""
+    return int(value) if float(value).is_integer() else value
+
+
+def plan_json_text(
+    parts: Iterable[Mapping[str, Any] | Sequence[tuple[str, Any]]], indent: int = 2
+) -> str:
+    """Paper-JSON parts in the layout of ``CraftPlan.to_json()``: one field per line, one hole or
+    connection per line. A part may be given as ``(key, value)`` pairs (a key may repeat)."""
+    pad, inner = " " * indent, " " * (2 * indent)
+    blocks = []
+    for part in parts:
+        fields = []
+        for key, value in part.items() if isinstance(part, Mapping) else part:
+            if isinstance(value, list) and value and isinstance(value[0], dict):
+                items = ",\n".join(f"{inner}{pad}{json.dumps(item)}" for item in value)
+                fields.append(f"{inner}{json.dumps(key)}: [\n{items}\n{inner}]")
+            else:
+                fields.append(f"{inner}{json.dumps(key)}: {json.dumps(value)}")
+        blocks.append(f"{pad}{{\n" + ",\n".join(fields) + f"\n{pad}}}")
+    return "[\n" + ",\n".join(blocks) + "\n]"
 
 
 def plan_json_schema() -> dict[str, Any]:

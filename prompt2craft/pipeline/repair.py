@@ -8,49 +8,46 @@ them (the same kinds of edit: an object swap, a reorientation, a contact or hole
 Candidates are judged breadth-first by number of edits (fewest first), in the order the edits are
 generated (odd parts out, then failure by failure as reported, then part name, then field), the
 cheap stages for all candidates of a node before physics on those that pass position, so the
-result is deterministic.
+result is deterministic. The edits are the plan-edit vocabulary of ``prompt2craft.model.edits``.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
+import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict
 
 from prompt2craft.errors import ConfigurationError
+from prompt2craft.model.edits import (
+    ALIGN_TOKENS,
+    CYLINDER_AXES,
+    FACE_AXIS,
+    FACES,
+    HOLE_POSITIONS,
+    DropPart,
+    MoveHole,
+    PlanEdit,
+    PlanParts,
+    SetAlign,
+    SetFace,
+    SetJoint,
+    SetOrientation,
+    SwapObject,
+    TurnAxis,
+    plan_parts,
+)
 from prompt2craft.model.plan import CraftPlan
 from prompt2craft.model.verdict import Verdict
 from prompt2craft.stages.judge import Judge
 
-Parts = list[dict[str, Any]]
-
-FACES = ("TOP", "BOTTOM", "LEFT", "RIGHT", "FRONT", "BACK")
-ALIGN = {
-    "align_x": ("FRONT", "CENTER", "BACK"),
-    "align_y": ("LEFT", "CENTER", "RIGHT"),
-    "align_z": ("TOP", "CENTER", "BOTTOM"),
-}
-AXES = ("FRONT_BACK", "LEFT_RIGHT", "TOP_BOTTOM")
-FACE_AXIS = {"FRONT": 0, "BACK": 0, "LEFT": 1, "RIGHT": 1, "TOP": 2, "BOTTOM": 2}
-
-
-@dataclass(frozen=True)
-class Edit:
-    """One small change of a plan (paper JSON), described in words."""
-
-    description: str
-    change: Callable[[Parts], None]
-
-    def applied(self, parts: Parts) -> Parts:
-        changed = copy.deepcopy(parts)
-        self.change(changed)
-        return changed
+Parts = PlanParts
+SIBLINGS = "as its siblings"
 
 
 class RepairResult(BaseModel):
@@ -168,7 +165,7 @@ def repair(
             ok=False, outcome="nothing to repair", plan=None, verdict=original,
             elapsed_s=time.perf_counter() - start,
         )  # fmt: skip
-    parts: Parts = json.loads(original.plan.to_json())
+    parts = plan_parts(original.plan)
     cheap = dataclasses.replace(judge, function_test=None)  # format and position only
     seen = {_key(parts)}
     frontier: list[tuple[Parts, tuple[str, ...], Verdict]] = [(parts, (), original)]
@@ -182,7 +179,7 @@ def repair(
             for edit in _ordered_edits(current, verdict, judge):
                 if search.exhausted("cheap"):
                     return search.give_up()
-                candidate = edit.applied(current)
+                candidate = edit.apply(current)
                 key = _key(candidate)
                 if key in seen:
                     continue
@@ -191,7 +188,7 @@ def repair(
                 began = time.perf_counter()
                 result = cheap(candidate, seed=seed)
                 search.took("cheap", began)
-                edits = (*done, edit.description)
+                edits = (*done, edit.describe())
                 if result.ok and judge.function_test is not None:
                     physics.append((candidate, edits))
                     continue
@@ -274,7 +271,7 @@ def _score(verdict: Verdict) -> tuple[int, int]:
 # ----------------------------------------------------------------------------------------- edits
 
 
-def _ordered_edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
+def _ordered_edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[PlanEdit]:
     """The edits that make a part like all its siblings first, then the failure-guided ones."""
     yield from _conform(parts, judge)
     yield from _edits(parts, verdict, judge)
@@ -285,7 +282,7 @@ def _stem(name: str) -> str:
     return head if head and tail.isdigit() else name
 
 
-def _conform(parts: Parts, judge: Judge) -> Iterator[Edit]:
+def _conform(parts: Parts, judge: Judge) -> Iterator[PlanEdit]:
     """A part that differs from all its siblings (same name stem, at least two others, all of
     them agreeing) in its object, orientation, a Surface contact's ``to_face``/``align_*`` token
     or a hole's position token is made like them: the symmetric plans of the templates (wheels,
@@ -308,16 +305,10 @@ def _conform(parts: Parts, judge: Judge) -> Iterator[Edit]:
                 and obj.shape == current.shape
                 and value != part["Available_obj"]
             ):
-                yield Edit(
-                    f"{name}: object {part['Available_obj']} -> {value} (as its siblings)",
-                    _object(name, obj, current.shape),
-                )
+                yield _swap_to(name, part["Available_obj"], obj, current.shape, SIBLINGS)
             value = _agreed([p.get("Orientation") for p in others])
             if _permutation(part["Orientation"], value):
-                yield Edit(
-                    f"{name}: orientation {part['Orientation']} -> {value} (as its siblings)",
-                    _orient(name, copy.deepcopy(value)),
-                )
+                yield SetOrientation(name, part["Orientation"], value, reason=SIBLINGS)
             for index, connection in enumerate(part.get("Connections", [])):
                 if connection.get("contact_type") != "Surface":
                     continue
@@ -327,31 +318,22 @@ def _conform(parts: Parts, judge: Judge) -> Iterator[Edit]:
                 target = connection.get("to_part")
                 face = _agreed([m.get("to_face") for m in mates if m is not None])
                 if face in FACE_AXIS and face != connection.get("to_face"):
-                    yield Edit(
-                        f"{name}: to_face of its contact with {target} "
-                        f"{connection.get('to_face')} -> {face} (as its siblings)",
-                        _face(name, index, face),
-                    )
-                for field, tokens in ALIGN.items():
+                    old = connection.get("to_face")
+                    yield SetFace(name, index, target, old, face, reason=SIBLINGS)
+                for field, tokens in ALIGN_TOKENS.items():
                     token = _agreed([m.get(field) for m in mates if m is not None])
                     if field in connection and token in tokens and token != connection[field]:
-                        yield Edit(
-                            f"{name}: {field} of its contact with {target} "
-                            f"{connection[field]} -> {token} (as its siblings)",
-                            _set(name, index, field, token),
-                        )
+                        old = connection[field]
+                        yield SetAlign(name, index, target, field, old, token, reason=SIBLINGS)
             for index, modification in enumerate(part.get("Modifications", [])):
                 mods = [_nth(p.get("Modifications", []), index) for p in others]
                 if any(m is None for m in mods):
                     continue
-                for key, tokens in HOLE_TOKENS.items():
+                for key, tokens in HOLE_POSITIONS.items():
                     token = _agreed([m.get(key) for m in mods if m is not None])
                     if token in tokens and token != modification.get(key):
-                        yield Edit(
-                            f"{name}: {key} of {modification.get('Name')} "
-                            f"{modification.get(key)} -> {token} (as its siblings)",
-                            _hole(name, index, key, token),
-                        )
+                        hole, old = modification.get("Name"), modification.get(key)
+                        yield MoveHole(name, index, hole, key, old, token, reason=SIBLINGS)
 
 
 def _permutation(old: Any, new: Any) -> bool:
@@ -372,7 +354,7 @@ def _agreed(values: list[Any]) -> Any:
     return values[0]
 
 
-def _edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[Edit]:
+def _edits(parts: Parts, verdict: Verdict, judge: Judge) -> Iterator[PlanEdit]:
     """Edits guided by the verdict's failures, in the order the failures were reported."""
     by_name = {part["Name"]: part for part in parts}
     exec_parts = sorted(name for name, part in by_name.items() if part.get("exec_function"))
@@ -413,60 +395,26 @@ def _names(details: dict[str, Any]) -> list[str]:
     return [n for n in names if isinstance(n, str)]
 
 
-def _set(name: str, index: int, field: str, value: Any) -> Callable[[Parts], None]:
-    def change(parts: Parts) -> None:
-        part = next(p for p in parts if p["Name"] == name)
-        part["Connections"][index][field] = value
-
-    return change
-
-
-def _move(part: dict[str, Any]) -> Iterator[Edit]:
+def _move(part: dict[str, Any]) -> Iterator[PlanEdit]:
     """Each other ``to_face`` and ``align_*`` token of each of its Surface connections."""
     name = part["Name"]
     for index, connection in enumerate(part.get("Connections", [])):
         if connection.get("contact_type") != "Surface":
             continue
         target = connection.get("to_part")
-        for field, tokens in ALIGN.items():
+        for field, tokens in ALIGN_TOKENS.items():
             if field not in connection:
                 continue
             for token in tokens:
                 if token != connection[field]:
-                    yield Edit(
-                        f"{name}: {field} of its contact with {target} {connection[field]} -> "
-                        f"{token}",
-                        _set(name, index, field, token),
-                    )
+                    yield SetAlign(name, index, target, field, connection[field], token)
         for face in FACES:
             if face != connection.get("to_face"):
-                yield Edit(
-                    f"{name}: to_face of its contact with {target} {connection['to_face']} -> "
-                    f"{face}",
-                    _face(name, index, face),
-                )
+                yield SetFace(name, index, target, connection["to_face"], face)
 
 
-def _face(name: str, index: int, face: str) -> Callable[[Parts], None]:
-    """A new contact face; the align key on the new face's axis moves to the old one's."""
-
-    def change(parts: Parts) -> None:
-        connection = next(p for p in parts if p["Name"] == name)["Connections"][index]
-        old = connection.get("to_face")
-        connection["to_face"] = face
-        new_key = f"align_{'xyz'[FACE_AXIS[face]]}"
-        if old in FACE_AXIS and new_key in connection:
-            del connection[new_key]
-            old_key = f"align_{'xyz'[FACE_AXIS[old]]}"
-            connection.setdefault(old_key, "CENTER")
-
-    return change
-
-
-def _swap(part: dict[str, Any], judge: Judge) -> Iterator[Edit]:
+def _swap(part: dict[str, Any], judge: Judge) -> Iterator[PlanEdit]:
     """The four nearest objects of the same shape (log-ratio of sorted dimensions)."""
-    import math
-
     scene = judge.scene
     current = scene.get(part["Available_obj"])
     if current is None:
@@ -479,85 +427,53 @@ def _swap(part: dict[str, Any], judge: Judge) -> Iterator[Edit]:
         return sum(abs(math.log(a / b)) for a, b in zip(dims, other, strict=True))
 
     for obj in sorted(same, key=lambda o: (distance(o), o.name))[:4]:
-        yield Edit(
-            f"{part['Name']}: object {current.name} -> {obj.name}",
-            _object(part["Name"], obj, current.shape),
-        )
+        yield _swap_to(part["Name"], current.name, obj, current.shape)
 
 
-def _object(name: str, obj: Any, shape: str) -> Callable[[Parts], None]:
-    def change(parts: Parts) -> None:
-        part = next(p for p in parts if p["Name"] == name)
-        part["Available_obj"] = obj.name
-        if shape == "cuboid":  # the same axis order: the longest edge where it was
-            old = part["Orientation"]
-            order = sorted(range(3), key=lambda i: -old[i])
-            new = [0.0, 0.0, 0.0]
-            for rank, axis in enumerate(order):
-                new[axis] = sorted(obj.dimensions, reverse=True)[rank]
-            part["Orientation"] = new
-
-    return change
+def _swap_to(name: str, old: str, obj: Any, shape: str, reason: str = "") -> SwapObject:
+    """The object swapped; a cuboid keeps its axis order (the longest edge where it was)."""
+    dimensions = tuple(obj.dimensions) if shape == "cuboid" else None
+    return SwapObject(name, old, obj.name, dimensions, reason=reason)
 
 
-def _reorient(part: dict[str, Any]) -> Iterator[Edit]:
+def _reorient(part: dict[str, Any]) -> Iterator[PlanEdit]:
     orientation = part["Orientation"]
     name = part["Name"]
     if isinstance(orientation, str):
-        for axis in AXES:
+        for axis in CYLINDER_AXES:
             if axis != orientation:
-                yield Edit(f"{name}: axis {orientation} -> {axis}", _orient(name, axis))
+                yield TurnAxis(name, orientation, axis)
         return
     a, b, c = orientation
     for permuted in ([a, c, b], [b, a, c], [c, b, a]):
         if permuted != list(orientation):
-            yield Edit(
-                f"{name}: orientation {list(orientation)} -> {permuted}", _orient(name, permuted)
-            )
+            yield SetOrientation(name, list(orientation), permuted)
 
 
-def _orient(name: str, value: Any) -> Callable[[Parts], None]:
-    def change(parts: Parts) -> None:
-        next(p for p in parts if p["Name"] == name)["Orientation"] = value
-
-    return change
-
-
-def _turn_cylinder(part: dict[str, Any], hole_axis: Any) -> Iterator[Edit]:
+def _turn_cylinder(part: dict[str, Any], hole_axis: Any) -> Iterator[PlanEdit]:
     index = "XYZ".index(hole_axis) if hole_axis in ("X", "Y", "Z") else None
     if index is not None and isinstance(part["Orientation"], str):
-        yield Edit(
-            f"{part['Name']}: axis {part['Orientation']} -> {AXES[index]} (along its hole)",
-            _orient(part["Name"], AXES[index]),
-        )
+        axis = CYLINDER_AXES[index]
+        yield TurnAxis(part["Name"], part["Orientation"], axis, reason="along its hole")
 
 
-HOLE_TOKENS = {
-    "Align_x": ("FRONT", "CENTER", "BACK"),
-    "Align_y": ("LEFT", "CENTER", "RIGHT"),
-    "Align_z": ("HIGH", "CENTER", "LOW"),
-}
-
-
-def _move_holes(part: dict[str, Any], only: Any = None) -> Iterator[Edit]:
+def _move_holes(part: dict[str, Any], only: Any = None) -> Iterator[PlanEdit]:
     """Each other position token of each of the part's holes (a hole in the wrong place), or of
     the hole named ``only``."""
     for index, modification in enumerate(part.get("Modifications", [])):
         if only is not None and modification.get("Name") != only:
             continue
-        for key, tokens in HOLE_TOKENS.items():
+        for key, tokens in HOLE_POSITIONS.items():
             value = modification.get(key, "")
             if "_" in value:  # the direction token: the hole's axis
                 continue
+            hole = modification.get("Name")
             for token in tokens:
                 if token != value:
-                    yield Edit(
-                        f"{part['Name']}: {key} of {modification.get('Name')} {value} -> {token}",
-                        _hole(part["Name"], index, key, token),
-                    )
+                    yield MoveHole(part["Name"], index, hole, key, modification.get(key), token)
 
 
-def _move_host_holes(part: dict[str, Any], by_name: dict[str, Any]) -> Iterator[Edit]:
+def _move_host_holes(part: dict[str, Any], by_name: dict[str, Any]) -> Iterator[PlanEdit]:
     """The holes the part is inserted into, moved (an axle placed by a hole in the wrong place:
     the failure names the axle, not the part with the hole)."""
     for connection in part.get("Connections", []):
@@ -566,7 +482,7 @@ def _move_host_holes(part: dict[str, Any], by_name: dict[str, Any]) -> Iterator[
             yield from _move_holes(host, only=connection.get("to_modification"))
 
 
-def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[Edit]:
+def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[PlanEdit]:
     if host is None:
         return
     for index, modification in enumerate(host.get("Modifications", [])):
@@ -575,32 +491,21 @@ def _center_hole(host: dict[str, Any] | None, hole: Any) -> Iterator[Edit]:
         for key in ("Align_x", "Align_y", "Align_z"):
             value = modification.get(key, "")
             if "_" not in value and value != "CENTER":
-                yield Edit(
-                    f"{host['Name']}: {key} of {hole} {value} -> CENTER",
-                    _hole(host["Name"], index, key, "CENTER"),
-                )
+                yield MoveHole(host["Name"], index, hole, key, modification.get(key), "CENTER")
 
 
-def _hole(name: str, index: int, key: str, token: str) -> Callable[[Parts], None]:
-    def change(parts: Parts) -> None:
-        next(p for p in parts if p["Name"] == name)["Modifications"][index][key] = token
-
-    return change
-
-
-def _toggle_between(names: list[str], by_name: dict[str, Any], *, to_fixed: bool) -> Iterator[Edit]:
+def _toggle_between(
+    names: list[str], by_name: dict[str, Any], *, to_fixed: bool
+) -> Iterator[PlanEdit]:
     wanted = "FIXED" if to_fixed else "NON_FIXED"
     for name in sorted(names):
         for index, connection in enumerate(by_name[name].get("Connections", [])):
             if connection.get("to_part") in names and connection.get("type") != wanted:
-                yield Edit(
-                    f"{name}: joint with {connection['to_part']} {connection.get('type')} -> "
-                    f"{wanted}",
-                    _set(name, index, "type", wanted),
-                )
+                target, old = connection["to_part"], connection.get("type")
+                yield SetJoint(name, index, target, old, wanted)
 
 
-def _free_wheels(wheels: list[str], by_name: dict[str, Any]) -> Iterator[Edit]:
+def _free_wheels(wheels: list[str], by_name: dict[str, Any]) -> Iterator[PlanEdit]:
     """FIXED connections of the wheels and of the parts fixed to them, made NON_FIXED (one at a
     time): a wheel glued to the body cannot turn."""
     group = set(wheels)
@@ -615,13 +520,10 @@ def _free_wheels(wheels: list[str], by_name: dict[str, Any]) -> Iterator[Edit]:
             if connection.get("type") == "FIXED" and (
                 connection.get("contact_type") == "Inserted" or name in wheels
             ):
-                yield Edit(
-                    f"{name}: joint with {connection['to_part']} FIXED -> NON_FIXED",
-                    _set(name, index, "type", "NON_FIXED"),
-                )
+                yield SetJoint(name, index, connection["to_part"], "FIXED", "NON_FIXED")
 
 
-def _drop(name: str, parts: Parts) -> Iterator[Edit]:
+def _drop(name: str, parts: Parts) -> Iterator[PlanEdit]:
     others = [p for p in parts if p["Name"] != name]
     if not others:
         return
@@ -643,20 +545,4 @@ def _drop(name: str, parts: Parts) -> Iterator[Edit]:
                         queue.append(other)
     if reached != names:
         return
-
-    dropped = next(p for p in parts if p["Name"] == name)
-    emptied = {  # the holes the dropped part was inserted into go with it
-        (c.get("to_part"), c.get("to_modification"))
-        for c in dropped.get("Connections", [])
-        if c.get("contact_type") == "Inserted"
-    }
-
-    def change(parts: Parts) -> None:
-        parts[:] = [p for p in parts if p["Name"] != name]
-        for p in parts:
-            p["Connections"] = [c for c in p.get("Connections", []) if c.get("to_part") != name]
-            p["Modifications"] = [
-                m for m in p.get("Modifications", []) if (p["Name"], m.get("Name")) not in emptied
-            ]
-
-    yield Edit(f"drop {name} (not a function part; the rest stays connected)", change)
+    yield DropPart(name, reason="not a function part; the rest stays connected")

@@ -1,0 +1,1 @@
+"""Offline backends, not LLMs: the template planner, replayed answers, a scripted backend."""
