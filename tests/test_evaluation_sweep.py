@@ -120,7 +120,7 @@ def test_sweep_shares_the_first_attempt_logs_everything_and_resumes(tmp_path: Pa
     manifest = make_manifest(tmp_path)
     run = tmp_path / "run"
     with concurrent.futures.ThreadPoolExecutor(4) as pool:
-        result = sweep(pipelines(), manifest, out=run, executor=pool, samples=2)
+        result = sweep(pipelines(), manifest, out=run, executor=pool, draws=2)
     assert result.trials == 8 * 2 * 4
     records = read_records(run)
     trials = [r for r in records if r["type"] == "trial"]
@@ -144,7 +144,7 @@ def test_sweep_shares_the_first_attempt_logs_everything_and_resumes(tmp_path: Pa
     # Pipelines' own runs make the same requests: the strategy objects drive the chains
     assert {r["status"] for r in trials} <= {"ok", "failed"}
     first = tables(run)
-    again = sweep(pipelines(), manifest, out=run, executor="thread", samples=2)
+    again = sweep(pipelines(), manifest, out=run, executor="thread", draws=2)
     assert again.requested == 0
     assert tables(run) == first  # byte-identical reports
     frames = report(run)
@@ -237,7 +237,7 @@ def test_sweep_over_http_with_the_loopback_server(
     shutil.copy(IMAGES / "table.png", tmp_path / "table.png")
     manifest.write_text("image,category\ntable.png,table\n")
     run = tmp_path / "run"
-    result = sweep(pipelines(backend), manifest, out=run, executor="thread", samples=3)
+    result = sweep(pipelines(backend), manifest, out=run, executor="thread", draws=3)
     assert result.ok == 12 and loopback_llm.count == 3  # one shared request per draw
     assert "sk-canary" not in (run / "run.jsonl").read_text()
     assert report(run).table1.set_index("category").loc["table", "feedback"] == 100.0
@@ -299,7 +299,7 @@ def test_a_sweep_compares_resample_with_repair_then_resample_in_one_table(tmp_pa
     run = tmp_path / "run"
     base = p2c.Pipeline(OFFLINE)
     pipes = [base.replace(strategy="resample"), base.replace(strategy=REPAIR_THEN_RESAMPLE)]
-    result = sweep(pipes, manifest, out=run, executor="thread", samples=2)
+    result = sweep(pipes, manifest, out=run, executor="thread", draws=2)
     frames = report(run)
     assert frames.names == ["resample", "repair+resample"]
     overall = frames.table1.set_index("category").loc["overall"]
@@ -495,9 +495,9 @@ def test_thread_executors_import_the_engines_on_the_loop_before_the_first_judgin
     import importlib
     import threading
 
-    sweep_module = importlib.import_module("prompt2craft.evaluation.sweep")  # not the function
+    executors = importlib.import_module("prompt2craft.evaluation.executors")
     events: list[tuple[str, str]] = []
-    warm, judge_job = sweep_module.warm_up, sweep_module._judge_job
+    warm, judge_job = executors.warm_up, executors._judge_job
 
     def recording_warm_up() -> None:
         events.append(("warm_up", threading.current_thread().name))
@@ -507,8 +507,8 @@ def test_thread_executors_import_the_engines_on_the_loop_before_the_first_judgin
         events.append(("judge", threading.current_thread().name))
         return judge_job(*args)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(sweep_module, "warm_up", recording_warm_up)
-    monkeypatch.setattr(sweep_module, "_judge_job", recording_judge_job)
+    monkeypatch.setattr(executors, "warm_up", recording_warm_up)
+    monkeypatch.setattr(executors, "_judge_job", recording_judge_job)
     result = sweep(
         pipelines()[:2], make_manifest(tmp_path), out=tmp_path / "run", executor="thread"
     )

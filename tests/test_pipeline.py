@@ -14,6 +14,7 @@ import pytest
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, LLMError, UnknownComponentError
 from prompt2craft.model.exchange import LLMRequest, LLMResponse
+from prompt2craft.stages.validation import ValidationContext
 
 RESPONSES = Path(__file__).parent.parent / "examples" / "responses"
 
@@ -99,7 +100,7 @@ def test_judge_validators_are_the_callers_choice() -> None:
 
         stage = "format"
 
-        def check(self, context: p2c.ValidationContext) -> p2c.StageReport:
+        def check(self, context: ValidationContext) -> p2c.StageReport:
             failure = p2c.Failure(code="format.refused", message="no")
             return p2c.StageReport(stage="format", failures=(failure,))
 
@@ -421,6 +422,18 @@ def test_a_model_string_is_a_litellm_backend() -> None:
     pipe = p2c.Pipeline("openai/o4-mini-2025-04-16")
     assert pipe.to_config()["backend"]["type"] == "litellm.v1"
     assert pipe.to_config()["backend"]["model"] == "openai/o4-mini-2025-04-16"
+
+
+def test_api_base_goes_to_the_backend_and_round_trips() -> None:
+    url = "http://127.0.0.1:9/v1"
+    pipe = p2c.Pipeline("openai/local-model", api_base=url)
+    config = pipe.to_config()
+    assert config["backend"]["api_base"] == url and "api_base" not in config
+    assert p2c.Pipeline.from_config(config).to_config() == config
+    assert pipe.replace(strategy="none").to_config()["backend"]["api_base"] == url
+    assert "api_base" not in pipe.replace(backend="offline").to_config()["backend"]
+    with pytest.raises(ConfigurationError, match="api_base"):
+        p2c.Pipeline("offline", api_base=url)  # the backend's own error
 
 
 # --------------------------------------------------------------------------------------- result

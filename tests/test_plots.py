@@ -46,7 +46,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = p2c.Pipeline(OFFLINE)
     strategies = ["none", "resample", REPAIR_THEN_RESAMPLE]
     pipes = [base.replace(strategy=strategy) for strategy in strategies]
-    sweep(pipes, make_manifest(folder), out=folder / "run", executor="thread", samples=2)
+    sweep(pipes, make_manifest(folder), out=folder / "run", executor="thread", draws=2)
     return folder / "run"
 
 

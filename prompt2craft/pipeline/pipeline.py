@@ -9,22 +9,22 @@ import os
 import time
 from collections.abc import Callable, Coroutine
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.verdict import Verdict
-from prompt2craft.pipeline.result import Attempt, CraftResult, redact_messages
-from prompt2craft.pipeline.strategies import Turn, parse_strategy
+from prompt2craft.pipeline.chain import Chain, Select, answer_here, search_here
+from prompt2craft.pipeline.result import Attempt, CraftResult
+from prompt2craft.pipeline.strategies import build_strategy
 from prompt2craft.stages.judge import Judge, resolve_function_test, resolve_scene, settings_of
 
 if TYPE_CHECKING:
     from prompt2craft.model.category import Category
     from prompt2craft.model.exchange import LLMRequest, LLMResponse
     from prompt2craft.model.scene import Scene
-    from prompt2craft.pipeline.repair import RepairResult
-    from prompt2craft.prompt.build import Prompt, PromptTemplates
+    from prompt2craft.prompt.build import PromptTemplates
 
-Select = Literal["first", "best"]
+__all__ = ["OPTIONS", "Pipeline", "Select", "run_coroutine"]
 
 T = TypeVar("T")
 
@@ -48,8 +48,10 @@ OPTIONS = (
     "max_image_side_px",
     "function_versions",
     "kernel",
+    "api_base",
 )
-"""The keyword options of ``Pipeline`` (and the keys of its config)."""
+"""The keyword options of ``Pipeline`` (and the keys of its config; ``to_config()`` never
+writes ``api_base``: it is in the backend's spec)."""
 
 
 class Pipeline:
@@ -63,7 +65,9 @@ class Pipeline:
         backend: The LLM backend. A name (``"offline"``), a spec, an object, or a litellm model
             string (``"openai/o4-mini-2025-04-16"``, ``"anthropic/…"``, ``"ollama/…"``).
         strategy: The re-prompt strategy (``none``, ``resample``, ``feedback-presim``,
-            ``feedback`` or a registered one; see ``prompt2craft.pipeline.strategies``).
+            ``feedback``, ``repair+resample`` or a registered one; see
+            ``prompt2craft.pipeline.strategies``), checked when the pipeline is made (bad
+            options, e.g. ``{"type": "repair", "max_edits": 0}``, fail here, not mid-run).
         samples: Independent chains run concurrently (best-of-N); 1 is the paper's protocol.
         select: ``"first"``: the first chain whose attempt passes wins, the others are
             cancelled; ``"best"``: every chain runs to its end and the best attempt wins. The
@@ -91,6 +95,11 @@ class Pipeline:
         kernel: The geometry kernel that meshes holed parts for the position checks (a
             ``geometry_kernels`` name, spec or object); None for ``manifold`` (then the config
             has no ``kernel`` key).
+        api_base: The provider's base URL, passed to the backend
+            (``get_backend(backend, api_base=...)``), e.g. a local OpenAI-compatible server; it
+            ends up in the backend's spec, so ``to_config()`` keeps it there. A backend that
+            takes no ``api_base`` raises its own ``ConfigurationError``. ``replace(backend=...)``
+            without ``api_base`` drops it.
 
     Example:
         >>> pipe = Pipeline("openai/o4-mini-2025-04-16", strategy="resample")  # doctest: +SKIP
@@ -117,9 +126,9 @@ class Pipeline:
         max_image_side_px: int | None = None,
         function_versions: dict[str, str] | None = None,
         kernel: Any = None,
+        api_base: str | None = None,
     ) -> None:
         from prompt2craft.llm import get_backend
-        from prompt2craft.pipeline.strategies import strategies
         from prompt2craft.stages.physics.functions.base import function_tests
         from prompt2craft.stages.physics.settings import PhysicsSettings
         from prompt2craft.stages.physics.simulation import FailureLimits
@@ -143,6 +152,7 @@ class Pipeline:
             "max_image_side_px": max_image_side_px,
             "function_versions": function_versions,
             "kernel": kernel,
+            "api_base": api_base,
         }
         self.samples = _positive(samples, "samples")
         if select not in ("first", "best"):
@@ -172,13 +182,9 @@ class Pipeline:
         self.limits = settings_of(FailureLimits, limits, "limits")
         self.placement = settings_of(PlacementSettings, placement, "placement")
         self.kernel = _kernel(kernel)
-        self.strategy = strategies.build(parse_strategy(strategy))
-        if not callable(getattr(self.strategy, "next_prompt", None)):
-            raise ConfigurationError(
-                f"strategy {self.strategy!r} has no next_prompt(history) method; subclass "
-                f"prompt2craft.pipeline.strategies.Strategy"
-            )
-        self.llm = get_backend(backend)
+        self.strategy = build_strategy(strategy)
+        options = {} if api_base is None else {"api_base": api_base}
+        self.llm = get_backend(backend, **options)
         self.cache_path = Path(cache) if cache is not None else None
         if self.cache_path is not None:
             from prompt2craft.pipeline.cache import CachedBackend
@@ -259,14 +265,20 @@ class Pipeline:
         return write_text_atomic(path, dumps(self.to_config()))
 
     def replace(self, **changes: Any) -> Pipeline:
-        """A new pipeline with some options changed, e.g. ``pipe.replace(strategy="none")``."""
+        """A new pipeline with some options changed, e.g. ``pipe.replace(strategy="none")``.
+
+        A new ``backend`` without ``api_base`` drops the old ``api_base`` (it was the old
+        backend's)."""
         unknown = sorted(set(changes) - set(OPTIONS))
         if unknown:
             raise ConfigurationError(
                 f"Pipeline has no option {', '.join(map(repr, unknown))}; options: "
                 f"{', '.join(OPTIONS)}"
             )
-        return Pipeline(**{**self._args, **changes})
+        args = {**self._args, **changes}
+        if "backend" in changes and "api_base" not in changes:
+            args["api_base"] = None
+        return Pipeline(**args)
 
     def __repr__(self) -> str:
         test = self.function_test[1] if self.function_test else "the category's"
@@ -363,50 +375,20 @@ class Pipeline:
             max_side_px=self.max_image_side_px,
             function_description=judge.describe_function(),
         )
-        attempts: list[Attempt] = []
         gate = asyncio.Semaphore(self.concurrency)
 
-        async def chain(sample: int) -> Attempt:
-            history: list[Turn] = []
-            current: Prompt = prompt
-            while True:
-                request = current.to_request(seed=seed).model_copy(update={"sample": sample})
-                async with gate:
-                    response = await self.acomplete(request)
-                judge_start = time.perf_counter()
-                verdict = judge.llm_failure(response)
-                if verdict is None:
-                    verdict = await asyncio.to_thread(judge, response.text, seed=seed)
-                attempt = _attempt(sample, current, response, verdict, judge_start)
-                attempts.append(attempt)
-                if on_attempt is not None:
-                    on_attempt(attempt)
-                if verdict.ok:
-                    return attempt
-                searched = await self._repair(attempt, judge, seed)
-                if searched is not None and searched.ok:
-                    repaired = _repaired(attempt, searched)
-                    attempts.append(repaired)
-                    if on_attempt is not None:
-                        on_attempt(repaired)
-                    return repaired
-                history.append(Turn(current, response.text, verdict, searched))
-                following = self.strategy.next_prompt(history)
-                if following is None:
-                    return attempt
-                current = following
+        async def complete(request: LLMRequest) -> LLMResponse:
+            async with gate:
+                return await self.acomplete(request)
 
-        tasks = [asyncio.create_task(chain(sample)) for sample in range(self.samples)]
-        try:
-            for finished in asyncio.as_completed(tasks):
-                last = await finished
-                if last.ok and self.select == "first":
-                    break
-        finally:
-            for task in tasks:
-                task.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
-        best = max(attempts, key=_score) if attempts else None
+        chain = Chain(
+            strategy=self.strategy,
+            seed=seed,
+            answer=answer_here(complete, judge, seed),
+            search=search_here(judge, seed),
+            on_attempt=on_attempt,
+        )
+        attempts, best = await chain.best_of(prompt, range(self.samples), self.select)
         return CraftResult(
             category=chosen.name,
             function=function or chosen.function,
@@ -418,15 +400,6 @@ class Pipeline:
             config=self._config_or_empty(),
             wall_s=time.perf_counter() - start,
         )
-
-    async def _repair(self, attempt: Attempt, judge: Judge, seed: int) -> RepairResult | None:
-        """The repair search of a failed attempt, when the strategy repairs first."""
-        options = getattr(self.strategy, "repair_options", None)
-        if not callable(options) or attempt.verdict.plan is None:
-            return None
-        from prompt2craft.pipeline.repair import repair
-
-        return await asyncio.to_thread(repair, attempt.answer, judge=judge, seed=seed, **options())
 
     async def acomplete(self, request: LLMRequest) -> LLMResponse:
         """One request through this pipeline's backend (its ``acomplete``, else ``complete`` on
@@ -469,44 +442,6 @@ def run_coroutine(coroutine: Coroutine[Any, Any, T]) -> T:
         return asyncio.run(coroutine)
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
         return pool.submit(asyncio.run, coroutine).result()
-
-
-def _repaired(attempt: Attempt, searched: RepairResult) -> Attempt:
-    """The attempt of a successful repair: the LLM's attempt with the repaired verdict."""
-    return attempt.model_copy(
-        update={
-            "source": "repair",
-            "edits": searched.edits,
-            "verdict": searched.verdict,
-            "judge_s": searched.elapsed_s,
-        }
-    )
-
-
-def _attempt(
-    sample: int, prompt: Prompt, response: LLMResponse, verdict: Verdict, judge_start: float
-) -> Attempt:
-    return Attempt(
-        sample=sample,
-        index=prompt.attempt,
-        feedback_given=prompt.feedback_given,
-        messages=redact_messages(prompt.messages),
-        response=response,
-        judge_s=time.perf_counter() - judge_start,
-        verdict=verdict,
-    )
-
-
-def _score(attempt: Attempt) -> tuple[bool, int, int, int, int]:
-    """Higher is better: passed, stage reached, fewer failures, lower sample, earlier attempt."""
-    verdict = attempt.verdict
-    return (
-        verdict.ok,
-        verdict.stage_reached,
-        -len(verdict.failures),
-        -attempt.sample,
-        -attempt.index,
-    )
 
 
 def _function_versions(value: Any) -> dict[str, str]:

@@ -17,7 +17,9 @@ registered name           paper (Table I)       after a failed attempt
 ========================  ====================  ===============================================
 
 A strategy sees the chain's history (every prompt sent, the answer and its verdict) and returns
-the next ``Prompt``; write your own by subclassing ``Strategy`` and registering the class.
+the next ``Prompt``; write your own by subclassing ``Strategy`` and registering the class. A
+strategy that repairs first says so with ``Strategy.repair()`` (``RepairOptions``, checked when
+the strategy is built); the attempt loop (``prompt2craft.pipeline.chain``) runs the search.
 """
 
 from __future__ import annotations
@@ -26,15 +28,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from prompt2craft.errors import ConfigurationError
-from prompt2craft.registry import Component
+from prompt2craft.errors import ConfigurationError, RegistryError
+from prompt2craft.registry import Component, Registry
 
 if TYPE_CHECKING:
     from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.repair import RepairResult
     from prompt2craft.prompt.build import Prompt
-from prompt2craft.errors import RegistryError
-from prompt2craft.registry import Registry
 
 
 def _check_strategy(name: str, obj: Any) -> None:
@@ -68,11 +68,75 @@ class Turn:
     repair: RepairResult | None = None
 
 
+@dataclass(frozen=True)
+class RepairOptions:
+    """The options of the repair search a strategy runs on each failed attempt (``repair``).
+
+    The bounds are those of ``prompt2craft.pipeline.repair.repair``, checked when the options
+    (so the strategy) are made, never mid-run.
+
+    Attributes:
+        budget_s: Wall-time budget of each search (s): a number > 0, finite.
+        max_edits: The most edits combined in one candidate: a whole number >= 1.
+        max_candidates: The most candidates one search judges: a whole number >= 1, or None
+            (only the budget bounds a search).
+
+    Raises:
+        ConfigurationError: a value out of these bounds (the message says what is allowed).
+    """
+
+    budget_s: float = 2.0
+    max_edits: int = 2
+    max_candidates: int | None = None
+
+    def __post_init__(self) -> None:
+        budget = self.budget_s
+        number = isinstance(budget, int | float) and not isinstance(budget, bool)
+        if not number or not 0 < budget < float("inf"):
+            raise ConfigurationError(
+                f"repair budget_s must be a number of seconds > 0 (finite), got {budget!r}"
+            )
+        if _whole(self.max_edits) is None or self.max_edits < 1:
+            raise ConfigurationError(
+                f"repair max_edits must be a whole number >= 1 (the most edits combined in one "
+                f"candidate), got {self.max_edits!r}"
+            )
+        limit = self.max_candidates
+        if limit is not None and (_whole(limit) is None or limit < 1):
+            raise ConfigurationError(
+                f"repair max_candidates must be a whole number >= 1 or None (no limit), got "
+                f"{limit!r}"
+            )
+
+    def as_dict(self) -> dict[str, Any]:
+        """The keyword arguments of ``repair(...)`` (also what a sweep logs as ``options``)."""
+        return {
+            "budget_s": self.budget_s,
+            "max_edits": self.max_edits,
+            "max_candidates": self.max_candidates,
+        }
+
+
+def _whole(value: object) -> int | None:
+    return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+
 class Strategy(Component):
     """Base class of re-prompt strategies.
 
     Subclasses implement ``next_prompt``; their keyword ``__init__`` parameters are their
-    options (``{"type": "resample", "max_reprompts": 3}``).
+    options (``{"type": "resample", "max_reprompts": 3}``). A strategy that repairs each failed
+    attempt before re-prompting overrides ``repair`` too (``RepairFirst`` does).
+
+    The attempt loop (``prompt2craft.pipeline.chain``, shared by ``Pipeline`` and sweeps) asks a
+    strategy two things after a failed attempt, in this order:
+
+    1. ``repair()``: the options of a local repair search, or None (the default) for none; a
+       repaired craft ends the chain;
+    2. ``next_prompt(history)``: the next prompt, or None to stop.
+
+    A registered factory may return any object with ``next_prompt(history)``; only a
+    ``Strategy`` can repair first.
     """
 
     max_reprompts: int = 0
@@ -80,6 +144,11 @@ class Strategy(Component):
     def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
         """The prompt of the next attempt after ``history[-1]`` failed, or None to stop."""
         raise NotImplementedError
+
+    def repair(self) -> RepairOptions | None:
+        """The repair search to run on each failed attempt (with a plan) before
+        ``next_prompt``, or None (the default): this strategy does not repair first."""
+        return None
 
     def max_attempts(self) -> int:
         """The most attempts one chain can make (1 + re-prompts)."""
@@ -197,14 +266,17 @@ class RepairFirst(Strategy):
         max_candidates: int | None = None,
         hints: bool = True,
     ) -> None:
-        self.then = strategies.build(parse_strategy(then))
-        number = isinstance(budget_s, int | float) and not isinstance(budget_s, bool)
-        if not number or not 0 < budget_s < float("inf"):
-            raise ConfigurationError(f"budget_s must be a number of seconds > 0, got {budget_s!r}")
+        self.then = build_strategy(then)
+        if repair_step(self.then) is not None:
+            raise ConfigurationError(
+                "repair's then is the strategy that re-prompts when no repair is found (resample, "
+                "feedback, feedback_presim, none, ...); it cannot repair first itself"
+            )
+        self._options = RepairOptions(
+            budget_s=budget_s, max_edits=max_edits, max_candidates=max_candidates
+        )
         self.budget_s = budget_s
-        self.max_edits = _count(max_edits, "max_edits")
-        if max_candidates is not None and _count(max_candidates, "max_candidates") < 1:
-            raise ConfigurationError(f"max_candidates must be >= 1 or None, got {max_candidates!r}")
+        self.max_edits = max_edits
         self.max_candidates = max_candidates
         if not isinstance(hints, bool):
             raise ConfigurationError(f"hints must be true or false, got {hints!r}")
@@ -221,13 +293,9 @@ class RepairFirst(Strategy):
             spec["max_candidates"] = self.max_candidates
         return spec
 
-    def repair_options(self) -> dict[str, Any]:
-        """The options of each repair search."""
-        return {
-            "budget_s": self.budget_s,
-            "max_edits": self.max_edits,
-            "max_candidates": self.max_candidates,
-        }
+    def repair(self) -> RepairOptions:
+        """The options of each repair search (validated when the strategy was built)."""
+        return self._options
 
     def next_prompt(self, history: Sequence[Turn]) -> Prompt | None:
         """As ``then`` says (repair has been tried on ``history[-1]`` already), with the
@@ -246,7 +314,9 @@ class RepairFirst(Strategy):
 
     def max_attempts(self) -> int:
         """The most attempts of one chain: the ``then`` strategy's, each possibly repaired."""
-        return 2 * int(self.then.max_attempts())
+        if isinstance(self.then, Strategy):
+            return 2 * int(self.then.max_attempts())
+        return 2 * (1 + self.max_reprompts)
 
 
 def repair_hint(searched: RepairResult) -> str:
@@ -274,6 +344,43 @@ def parse_strategy(value: Any) -> Any:
             )
         return {"type": first, "then": rest}
     return value
+
+
+def build_strategy(value: Any) -> Any:
+    """A strategy from a name, ``"A+B"``, a spec or an object, checked now rather than mid-run:
+    it has ``next_prompt(history)``, and a ``Strategy``'s ``repair()`` gives valid options.
+
+    Raises:
+        ConfigurationError: an unknown name, bad options (e.g. ``{"type": "repair",
+            "max_edits": 0}``), an object without ``next_prompt``, or a ``repair()`` that
+            returns something other than ``RepairOptions`` or None.
+    """
+    strategy = strategies.build(parse_strategy(value))
+    if not callable(getattr(strategy, "next_prompt", None)):
+        raise ConfigurationError(
+            f"strategy {strategy!r} has no next_prompt(history) method; subclass "
+            f"prompt2craft.pipeline.strategies.Strategy"
+        )
+    repair_step(strategy)
+    return strategy
+
+
+def repair_step(strategy: Any) -> RepairOptions | None:
+    """The repair search a built strategy asks for before each re-prompt: ``repair()`` of a
+    ``Strategy``; None for any other object (one with only ``next_prompt`` never repairs).
+
+    Raises:
+        ConfigurationError: ``repair()`` returned something other than ``RepairOptions`` or None.
+    """
+    if not isinstance(strategy, Strategy):
+        return None
+    options = strategy.repair()
+    if options is not None and not isinstance(options, RepairOptions):
+        raise ConfigurationError(
+            f"{type(strategy).__name__}.repair() must return RepairOptions or None, got "
+            f"{type(options).__name__}"
+        )
+    return options
 
 
 def feedback_presim(*, presim_reprompts: int = 1, max_reprompts: int = 1) -> Feedback:

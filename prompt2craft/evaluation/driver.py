@@ -1,0 +1,600 @@
+"""The sweep's driver: each trial through the shared chain, every request once, logged, resumable.
+
+A trial is one (pipeline, image, draw): the pipeline's ``samples`` chains, run by
+``prompt2craft.pipeline.chain.Chain`` as in ``Pipeline.run``. The driver gives the chain its
+hooks: ``_answer`` (an attempt keyed by what was sent, so a request several pipelines make is
+requested and judged once; taken from the run log on resume; judged on the executor) and
+``_search`` (repair searches on the executor, once per failed attempt and set of options). An
+``LLMError`` ends the trial with status ``llm_error``, an ``InternalError`` with ``error``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import functools
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from prompt2craft.errors import (
+    ConfigurationError,
+    InternalError,
+    LLMError,
+    RunLogError,
+    SweepAborted,
+)
+from prompt2craft.evaluation import executors
+from prompt2craft.evaluation.dataset import Dataset, Sample
+from prompt2craft.evaluation.runlog import FORMAT, RunLog, latest, read_records
+from prompt2craft.pipeline.chain import Chain, make_attempt
+from prompt2craft.pipeline.strategies import RepairOptions, repair_step
+
+if TYPE_CHECKING:
+    from prompt2craft.model.exchange import LLMRequest
+    from prompt2craft.model.verdict import Verdict
+    from prompt2craft.pipeline.pipeline import Pipeline
+    from prompt2craft.pipeline.repair import RepairResult
+    from prompt2craft.pipeline.result import Attempt
+    from prompt2craft.prompt.build import Prompt
+    from prompt2craft.stages.judge import Judge
+
+CHAIN_SETTINGS = ("strategy", "samples", "select", "concurrency", "cache")
+"""Pipeline settings that do not change what one request gets or how it is judged."""
+
+
+def trial_seed(seed: int, sample: Sample) -> int:
+    """The seed of every trial of ``sample``: the sweep's seed plus a number from its id."""
+    digest = hashlib.sha256(sample.id.encode("utf-8")).hexdigest()
+    return (seed + int(digest[:7], 16)) % 2**31
+
+
+def request_sample(chain: int, draw: int, draws: int) -> int:
+    """The sample index of the requests of chain ``chain`` of draw ``draw``: ``chain * draws +
+    draw``, so chain 0 of every draw sends what a pipeline with ``samples=1`` sends (the same
+    request, asked once) and no two chains of a sweep share an index."""
+    return chain * draws + draw
+
+
+def _digest(value: Any) -> str:
+    text = json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
+@dataclass
+class Tally:
+    """What the driver counted (``SweepResult`` holds the same numbers)."""
+
+    trials: int = 0
+    ok: int = 0
+    errors: int = 0
+    internal_errors: int = 0
+    requested: int = 0
+    reused: int = 0
+    shared: int = 0
+    repaired: int = 0
+    wall_s: float = 0.0
+
+
+class _Ended(Exception):
+    """Raised by a hook to end a trial's chains: its status and the logged error."""
+
+    def __init__(self, status: str, error: dict[str, Any], sample: int) -> None:
+        super().__init__(status)
+        self.status, self.error, self.sample = status, error, sample
+
+
+@dataclass
+class _Shared:
+    """A record being made, and how many chains wait for it."""
+
+    task: asyncio.Task[dict[str, Any]]
+    waiters: int = 0
+
+
+@dataclass
+class _Trial:
+    """One trial's state, as its chains go: the keys of each chain and of its searches."""
+
+    name: str
+    sample: Sample
+    draw: int
+    seed: int
+    judge: Judge
+    gate: asyncio.Semaphore
+    keys: dict[int, list[str]] = field(default_factory=dict)
+    repairs: list[str] = field(default_factory=list)
+    records: dict[tuple[int, int], tuple[str, dict[str, Any]]] = field(default_factory=dict)
+
+
+class Driver:
+    """Runs a sweep's trials (see the module); ``sweep`` makes it and reads its ``Tally``."""
+
+    def __init__(
+        self, named: dict[str, Pipeline], data: Dataset, out: Path, **options: Any
+    ) -> None:
+        """``options``: ``sweep``'s ``draws``, ``seed``, ``concurrency``, ``rate_limit``,
+        ``progress``, ``max_error_rate``, ``error_window`` and ``on_trial``."""
+        self.named, self.data, self.out = named, data, out
+        self.draws: int = options["draws"]
+        self.seed: int = options["seed"]
+        self.concurrency: int = options["concurrency"]
+        self.rate_limit: float | None = options["rate_limit"]
+        self.progress: bool | None = options["progress"]
+        self.max_error_rate: float = options["max_error_rate"]
+        self.error_window: int = options["error_window"]
+        self.on_trial: Callable[[dict[str, Any]], None] | None = options["on_trial"]
+        self.executor: concurrent.futures.Executor | None = None
+        self.configs: dict[str, dict[str, Any]] = {}
+        self.groups: dict[str, str] = {}
+        for name, pipe in named.items():
+            try:
+                config = pipe.to_config()
+            except ConfigurationError as error:
+                raise ConfigurationError(
+                    f"pipeline {name!r} cannot be swept: {error} (a run log needs its config)"
+                ) from None
+            self.configs[name] = config
+            shared = {k: v for k, v in config.items() if k not in CHAIN_SETTINGS}
+            self.groups[name] = _digest(shared)
+        self.judges: dict[tuple[str, str, str | None], Judge] = {}
+        self.prompts: dict[tuple[str, str], asyncio.Future[Prompt]] = {}
+        self.inflight: dict[str, _Shared] = {}
+        self.orphans: set[asyncio.Task[dict[str, Any]]] = set()
+        self.repairs: dict[str, dict[str, Any]] = {}
+        self.verdicts: dict[str, Verdict] = {}
+        self.tally = Tally()
+        self._next_start = 0.0
+
+    # ------------------------------------------------------------------ the log
+
+    def _header(self) -> dict[str, Any]:
+        header = {
+            "type": "sweep",
+            "format": FORMAT,
+            "pipelines": self.configs,
+            "names": list(self.named),
+            "groups": self.groups,
+            "dataset": {
+                "source": str(self.data.source) if self.data.source else None,
+                "samples": self.data.to_records(),
+            },
+            "draws": self.draws,
+            "seed": self.seed,
+            "strategies": {n: self.configs[n].get("strategy") for n in self.named},
+        }
+        # Only with best-of-N pipelines: a log of a sweep that ignored their samples (before
+        # sweeps honoured it) is then another sweep, never resumed with other semantics.
+        best_of = {n: p.samples for n, p in self.named.items() if p.samples > 1}
+        if best_of:
+            header["best_of"] = best_of
+        return header
+
+    def _open_log(self) -> RunLog:
+        from prompt2craft.pipeline.result import check_folder
+
+        check_folder(self.out)
+        self.out.mkdir(exist_ok=True)
+        header = self._header()
+        log = RunLog(self.out)
+        try:
+            records = read_records(self.out)
+        except RunLogError:
+            records = []
+        if records:
+            first = records[0]
+            if first.get("type") == "sweep" and first.get("format") != FORMAT:
+                log.close()
+                raise RunLogError(
+                    f"{self.out} holds a sweep log of format {first.get('format')!r}; this "
+                    f"version resumes only {FORMAT!r} logs: give a new --out folder (`report` "
+                    f"still reads the old one)"
+                )
+            if first.get("type") != "sweep" or _digest(first) != _digest(header):
+                log.close()
+                raise RunLogError(
+                    f"{self.out} holds the log of another sweep (other pipelines, dataset, "
+                    f"draws or seed); give a new --out folder, or the same arguments to resume"
+                )
+        else:
+            log.write(header)
+        logged = latest(records, "attempt")
+        self.attempts = {
+            k: r for k, r in logged.items() if "error" not in r and "internal_error" not in r
+        }
+        # answers whose judging failed inside prompt2craft: judged again, never requested again
+        self.unjudged = {k: r for k, r in logged.items() if "internal_error" in r}
+        self.repairs = latest(records, "repair")
+        self.trials = {
+            k: r for k, r in latest(records, "trial").items() if r.get("status") != "error"
+        }
+        self.logged = set(self.attempts) | set(self.repairs)  # from earlier calls
+        log.session()
+        return log
+
+    # ------------------------------------------------------------------ running
+
+    async def run(self) -> Tally:
+        """Every trial not yet in the log; the counts of this call."""
+        start = time.perf_counter()
+        self.log = self._open_log()
+        self.gate = asyncio.Semaphore(self.concurrency)
+        self.rate_lock = asyncio.Lock()
+        self.finished = 0
+        jobs = [
+            (name, sample, draw)
+            for sample in self.data
+            for draw in range(self.draws)
+            for name in self.named
+        ]
+        self.tally.trials = len(jobs)
+        bar = self._bar(len(jobs))
+        self.bar = bar
+        try:
+            tasks = [asyncio.create_task(self._trial(*job)) for job in jobs]
+            try:
+                for finished in asyncio.as_completed(tasks):
+                    record = await finished
+                    self._count(record)
+            finally:
+                for task in tasks:
+                    task.cancel()
+                await asyncio.gather(*tasks, return_exceptions=True)
+                # requests no chain waits for any more (cancelled): none of them logs a record
+                await asyncio.gather(*self.orphans, return_exceptions=True)
+        finally:
+            if bar is not None:
+                bar.close()
+            self.log.close()
+        self.tally.wall_s = time.perf_counter() - start
+        return self.tally
+
+    def _bar(self, total: int) -> Any:
+        show = self.progress
+        if show is None:
+            import sys
+
+            show = sys.stderr.isatty()
+        if not show:
+            return None
+        try:
+            from tqdm import tqdm
+        except ImportError:  # pragma: no cover - tqdm comes with litellm
+            return None
+        return tqdm(total=total, desc="sweep", unit="trial", dynamic_ncols=True)
+
+    def _count(self, record: dict[str, Any]) -> None:
+        tally = self.tally
+        self.finished += 1
+        tally.ok += bool(record["ok"])
+        tally.repaired += record.get("source") == "repair"
+        tally.errors += record["status"] == "llm_error"
+        tally.internal_errors += record["status"] == "error"
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(ok=tally.ok, errors=tally.errors, refresh=False)
+        if self.finished < min(self.error_window, tally.trials):
+            return
+        limit = self.max_error_rate * self.finished
+        if tally.errors and tally.errors > limit:
+            raise SweepAborted(
+                f"{tally.errors} of the first {self.finished} trials failed with an LLM "
+                f"error (more than {self.max_error_rate:.0%}); the sweep stopped. Last error: "
+                f"{record.get('error')}. Fix the provider and run the same command to resume."
+            )
+        if tally.internal_errors and tally.internal_errors > limit:
+            last = record.get("error") or {}
+            raise InternalError(
+                f"{tally.internal_errors} of the first {self.finished} trials ended in an "
+                f"internal error (more than {self.max_error_rate:.0%}): prompt2craft cannot "
+                f"judge these answers, so the sweep stopped. Last error: {last.get('message')} "
+                f"Fix it (or report it) and run the same command to resume: those answers are "
+                f"judged again, not requested again.",
+                component=last.get("component") or "sweep",
+            )
+
+    def _judge(self, name: str, sample: Sample) -> Judge:
+        key = (name, sample.category, sample.function)
+        judge = self.judges.get(key)
+        if judge is None:
+            judge = self.named[name].judge_for(sample.category, sample.function)
+            self.judges[key] = judge
+        return judge
+
+    async def _prompt(self, name: str, sample: Sample, judge: Judge) -> Prompt:
+        key = (self.groups[name], sample.id)
+        pending = self.prompts.get(key)
+        if pending is None:
+            pending = self._build(name, sample, judge)
+            self.prompts[key] = pending
+        return await asyncio.shield(pending)
+
+    def _build(self, name: str, sample: Sample, judge: Judge) -> asyncio.Future[Prompt]:
+        """Build a sample's prompt (image decoding and encoding) off the loop (the first one on
+        it: ``executors.off_the_loop``)."""
+        from prompt2craft.model.category import get_category
+        from prompt2craft.prompt.build import build_prompt
+
+        pipe = self.named[name]
+        category = get_category(sample.category)
+        build = functools.partial(
+            build_prompt,
+            category,
+            sample.image,
+            scene=pipe.scene,
+            function=sample.function or category.function,
+            templates=pipe.prompts,
+            max_side_px=pipe.max_image_side_px,
+            function_description=judge.describe_function(),  # on the loop: may build a test
+        )
+        return executors.off_the_loop(build, first=not self.prompts)
+
+    async def _trial(self, name: str, sample: Sample, draw: int) -> dict[str, Any]:
+        tkey = f"{name}:{sample.id}:{draw}"
+        done = self.trials.get(tkey)
+        if done is not None:
+            return done
+        pipe = self.named[name]
+        seed = trial_seed(self.seed, sample)
+        judge = self._judge(name, sample)
+        prompt = await self._prompt(name, sample, judge)
+        trial = _Trial(name, sample, draw, seed, judge, asyncio.Semaphore(pipe.concurrency))
+        chain = Chain(
+            strategy=pipe.strategy,
+            seed=seed,
+            answer=functools.partial(self._answer, trial),
+            search=functools.partial(self._search, trial),
+        )
+        chains = [request_sample(c, draw, self.draws) for c in range(pipe.samples)]
+        status, error, source, last = "failed", None, "llm", chains[0]
+        try:
+            _, best = await chain.best_of(prompt, chains, pipe.select)
+        except _Ended as ended:
+            status, error, last = ended.status, ended.error, ended.sample
+        else:  # the trial's result: the best attempt of its chains (Pipeline's score)
+            last = best.sample if best is not None else last
+            if best is not None and best.ok:
+                status, source = "ok", best.source
+        # the keys of every chain, the chain of the trial's result last (with samples=1: the
+        # chain's attempts in order, a successful repair's key last; the report reads the
+        # first and the last key)
+        order = sorted(trial.keys, key=lambda s: (s == last, s))
+        trial_record: dict[str, Any] = {
+            "type": "trial",
+            "key": tkey,
+            "name": name,
+            "sample": sample.id,
+            "category": sample.category,
+            "draw": draw,
+            "seed": seed,
+            "ok": status == "ok",
+            "status": status,
+            "source": source,
+            "attempts": [key for s in order for key in trial.keys[s]],
+        }
+        if pipe.samples > 1:
+            trial_record["chains"] = [trial.keys.get(s, []) for s in chains]  # by sample index
+        if repair_step(pipe.strategy) is not None:
+            trial_record["repairs"] = trial.repairs
+        if error is not None:
+            trial_record["error"] = error
+        self.log.write(trial_record)
+        self.trials[tkey] = trial_record
+        if self.on_trial is not None:
+            self.on_trial(trial_record)
+        return trial_record
+
+    # ------------------------------------------------------------------ the chain's hooks
+
+    async def _answer(self, trial: _Trial, prompt: Prompt, request: LLMRequest) -> Attempt:
+        """The ``Answer`` hook: the attempt's record (logged, shared or made now) as an
+        ``Attempt``; an LLM or internal error ends the trial."""
+        from prompt2craft.model.exchange import LLMResponse
+        from prompt2craft.model.verdict import Verdict
+
+        digest = _digest([prompt.messages, prompt.template])
+        group = self.groups[trial.name]
+        akey = f"{group}:{trial.sample.id}:{request.sample}:{prompt.attempt}:{digest}"
+        record = await self._once(
+            akey, self.attempts, functools.partial(self._request, akey, trial, prompt, request)
+        )
+        trial.keys.setdefault(request.sample, []).append(akey)
+        if "error" in record:
+            raise _Ended("llm_error", record["error"], request.sample)
+        if "internal_error" in record:  # not judged: no verdict, nothing for the strategy
+            raise _Ended("error", record["internal_error"], request.sample)
+        verdict = self.verdicts.get(akey)
+        if verdict is None:
+            verdict = Verdict.model_validate(record["verdict"])
+            self.verdicts[akey] = verdict
+        trial.records[(request.sample, prompt.attempt)] = (akey, record)
+        response = LLMResponse.model_validate(record["response"])
+        judge_s = float(record.get("judge_s", 0.0))
+        return make_attempt(prompt, request, response, verdict, judge_s, record["messages"])
+
+    async def _search(
+        self, trial: _Trial, attempt: Attempt, options: RepairOptions
+    ) -> RepairResult:
+        """The ``Search`` hook: the repair search of a failed attempt (logged, shared or run on
+        the executor now); an internal error ends the trial."""
+        akey, record = trial.records[(attempt.sample, attempt.index)]
+        settings = options.as_dict()
+        rkey = f"{akey}:repair:{_digest(settings)}"
+        found = await self._once(
+            rkey,
+            self.repairs,
+            functools.partial(
+                self._repair, rkey, record, attempt.answer, trial.seed, trial.judge, settings
+            ),
+        )
+        trial.repairs.append(rkey)
+        if "internal_error" in found:  # the search could not judge a candidate
+            raise _Ended("error", found["internal_error"], attempt.sample)
+        searched = _searched(found, attempt.verdict)
+        if searched.ok:
+            trial.keys.setdefault(attempt.sample, []).append(rkey)
+        return searched
+
+    async def _once(
+        self, key: str, done: dict[str, Any], make: Callable[[], Any]
+    ) -> dict[str, Any]:
+        """The record of ``key``: from the log, from the task already making it, or made now.
+
+        A task that no chain waits for any more (every one was cancelled: another chain of
+        the trial won) is cancelled, as ``Pipeline.run`` drops a request in flight; it logs
+        nothing, and a later chain asking for the key makes it again.
+        """
+        record = done.get(key)
+        if record is not None:
+            self.tally.reused += key in self.logged
+            self.tally.shared += key not in self.logged
+            return record
+        entry = self.inflight.get(key)
+        self.tally.shared += entry is not None
+        if entry is None:
+            entry = self.inflight[key] = _Shared(asyncio.create_task(make()))
+        entry.waiters += 1
+        try:
+            return await asyncio.shield(entry.task)
+        finally:
+            entry.waiters -= 1
+            if not entry.task.done() and entry.waiters == 0:
+                entry.task.cancel()
+                self.orphans.add(entry.task)
+            if (entry.task.done() or entry.waiters == 0) and self.inflight.get(key) is entry:
+                del self.inflight[key]
+
+    async def _request(
+        self, akey: str, trial: _Trial, prompt: Prompt, request: LLMRequest
+    ) -> dict[str, Any]:
+        from prompt2craft.pipeline.result import redact_messages
+
+        sample = trial.sample
+        record: dict[str, Any] = {
+            "type": "attempt",
+            "key": akey,
+            "sample": sample.id,
+            "category": sample.category,
+            "function": sample.function,
+            "draw": trial.draw,
+            "chain": "first" if prompt.attempt == 0 else trial.name,
+            "index": prompt.attempt,
+            "feedback_given": prompt.feedback_given,
+            "seed": trial.seed,
+            "messages": redact_messages(prompt.messages),
+        }
+        earlier = self.unjudged.pop(akey, None)
+        if earlier is not None:  # an earlier call got the answer but could not judge it
+            from prompt2craft.model.exchange import LLMResponse
+
+            response = LLMResponse.model_validate(earlier["response"])
+            self.tally.reused += 1
+        else:
+            try:
+                async with trial.gate, self.gate:
+                    await self._pace()
+                    response = await self.named[trial.name].acomplete(request)
+            except LLMError as error:
+                status = getattr(error, "status", None) or getattr(error, "status_code", None)
+                record["error"] = {
+                    "type": type(error).__name__,
+                    "message": str(error),
+                    "status": status,
+                }
+                self.log.write(record)
+                self.attempts[akey] = record  # this call reuses it; a resumed sweep asks again
+                return record
+            self.tally.requested += 1
+        record["response"] = response.model_dump(mode="json")
+        verdict = trial.judge.llm_failure(response)
+        if verdict is not None:
+            record["verdict"] = verdict.model_dump(mode="json")
+            record["judge_s"] = 0.0
+            self.verdicts[akey] = verdict
+        else:
+            loop = asyncio.get_running_loop()
+            try:
+                text, judge_s = await loop.run_in_executor(
+                    self.executor, executors._judge_job, trial.judge, response.text, trial.seed
+                )
+            except InternalError as error:  # the answer is kept, the verdict is missing
+                record["internal_error"] = _internal_record(error)
+            else:
+                record["verdict"] = json.loads(text)
+                record["judge_s"] = judge_s
+        self.log.write(record)
+        self.attempts[akey] = record
+        return record
+
+    async def _repair(
+        self,
+        rkey: str,
+        attempt: dict[str, Any],
+        answer: str,
+        seed: int,
+        judge: Judge,
+        options: dict[str, Any],
+    ) -> dict[str, Any]:
+        loop = asyncio.get_running_loop()
+        try:
+            text = await loop.run_in_executor(
+                self.executor, executors._repair_job, judge, answer, seed, options
+            )
+        except InternalError as error:  # no search result: not logged, a resume searches again
+            failed = {"type": "repair", "key": rkey, "internal_error": _internal_record(error)}
+            self.repairs[rkey] = failed
+            return failed
+        found = json.loads(text)
+        verdict = found.pop("verdict")
+        found.pop("plan", None)
+        record: dict[str, Any] = {
+            "type": "repair",
+            "key": rkey,
+            "attempt": attempt["key"],
+            "sample": attempt["sample"],
+            "category": attempt["category"],
+            "draw": attempt["draw"],
+            "seed": seed,
+            "options": options,
+            "repair": found,
+        }
+        if found["ok"]:
+            record["verdict"] = verdict  # the repaired craft's (the plan is in it)
+        self.log.write(record)
+        self.repairs[rkey] = record
+        return record
+
+    async def _pace(self) -> None:
+        if not self.rate_limit:
+            return
+        async with self.rate_lock:
+            now = time.monotonic()
+            wait = self._next_start - now
+            self._next_start = max(now, self._next_start) + 1.0 / self.rate_limit
+        if wait > 0:
+            await asyncio.sleep(wait)
+
+
+def _internal_record(error: InternalError) -> dict[str, Any]:
+    """What the log keeps of an ``InternalError``: type, message and component."""
+    return {
+        "type": type(error).__name__,
+        "message": str(error),
+        "component": getattr(error, "component", None),
+    }
+
+
+def _searched(record: dict[str, Any], original: Verdict) -> RepairResult:
+    """A logged repair search as a ``RepairResult`` (a failed one keeps the original verdict)."""
+    from prompt2craft.model.verdict import Verdict
+    from prompt2craft.pipeline.repair import RepairResult
+
+    found = dict(record["repair"])
+    verdict = Verdict.model_validate(record["verdict"]) if found["ok"] else original
+    return RepairResult.model_validate(
+        {**found, "verdict": verdict, "plan": verdict.plan if found["ok"] else None}
+    )
