@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
 import shlex
@@ -673,3 +674,139 @@ def test_generate_temperature_changes_the_configured_backend(
     saved = json.loads((tmp_path / "o" / "attempts.json").read_text())
     assert saved["config"]["backend"] == {"type": "offline.v1", "fenced": False, "temperature": 0.5}
     assert code in (0, 1) and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------------------- evaluate
+
+BACKEND_FLAGS = {
+    "--llm",
+    "--backend",
+    "--responses",
+    "--api-base",
+    "--api-key-env",
+    "--reasoning-effort",
+    "--temperature",
+}
+
+
+def _subcommand(name: str) -> argparse.ArgumentParser:
+    """The parser of one subcommand, wherever it is built."""
+    from prompt2craft.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return commands.choices[name]
+
+
+def _backend_actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
+    """The actions of a subcommand's "backend" argument group."""
+    return next(g for g in parser._action_groups if g.title == "backend")._group_actions
+
+
+def _backend_flags(parser: argparse.ArgumentParser) -> dict[str, tuple[object, ...]]:
+    """Each backend flag of a subcommand: what it parses into, its default and its help."""
+    return {
+        option: (action.dest, action.type, action.default, action.choices, action.help)
+        for action in _backend_actions(parser)
+        for option in action.option_strings
+    }
+
+
+def test_generate_and_evaluate_take_the_same_backend_flags() -> None:
+    generate, evaluate = _subcommand("generate"), _subcommand("evaluate")
+    assert _backend_flags(generate) == _backend_flags(evaluate)
+    assert set(_backend_flags(generate)) == BACKEND_FLAGS
+    for parser in (generate, evaluate):  # no backend flag outside that group
+        grouped = _backend_actions(parser)
+        others = {o for a in parser._actions if a not in grouped for o in a.option_strings}
+        assert not others & BACKEND_FLAGS
+
+
+def test_samples_means_best_of_n_in_both_commands() -> None:
+    generate, evaluate = _subcommand("generate"), _subcommand("evaluate")
+    samples = [
+        next(a for a in parser._actions if "--samples" in a.option_strings)
+        for parser in (generate, evaluate)
+    ]
+    assert samples[0].help == samples[1].help and "best of N" in str(samples[0].help)
+    assert samples[0].default is None and samples[1].default is None  # else the config's
+    draws = next(a for a in evaluate._actions if "--draws" in a.option_strings)
+    assert draws.default == 1 and "trials per image" in str(draws.help)
+    assert not any("--draws" in a.option_strings for a in generate._actions)
+
+
+def _one_image_manifest(tmp_path: Path) -> Path:
+    manifest = tmp_path / "manifest.csv"
+    manifest.write_text(f"image,category\n{IMAGES / 'hammer.png'},hammer\n", encoding="utf-8")
+    return manifest
+
+
+def _log(run_dir: Path) -> list[dict[str, object]]:
+    lines = (run_dir / "run.jsonl").read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines]
+
+
+def _evaluate(capsys: pytest.CaptureFixture[str], tmp_path: Path, *flags: str) -> list[dict]:
+    """``evaluate`` of the hammer with the ``none`` strategy, in threads; the run log."""
+    run_dir = tmp_path / "run"
+    code, out, err = run(capsys, "evaluate", _one_image_manifest(tmp_path), "--out", run_dir,
+                         "--strategy", "none", "--executor", "thread", "--quiet",
+                         *flags)  # fmt: skip
+    assert code == 0, out + err
+    assert "Traceback" not in err
+    return _log(run_dir)
+
+
+def test_evaluate_with_backend_offline(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    records = _evaluate(capsys, tmp_path, "--backend", "offline")
+    trials = [record for record in records if record["type"] == "trial"]
+    assert len(trials) == 1 and trials[0]["status"] == "ok"
+
+
+def test_evaluate_replays_answers_like_generate(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    answer = tmp_path / "answer.md"
+    answer.write_text(categories.get("hammer").template_json(), encoding="utf-8")
+    records = _evaluate(capsys, tmp_path, "--backend", "replay", "--responses", answer)
+    attempts = [record for record in records if record["type"] == "attempt"]
+    assert len(attempts) == 1 and "Head_1" in json.dumps(attempts[0]["response"])
+
+
+def test_evaluate_draws_gives_that_many_trials_per_image(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    records = _evaluate(capsys, tmp_path, "--draws", "2")
+    trials = [record for record in records if record["type"] == "trial"]
+    assert len(trials) == 2
+    assert len({trial["sample"] for trial in trials}) == 1  # one image, drawn twice
+    assert sorted(trial["draw"] for trial in trials) == [0, 1]
+
+
+def test_evaluate_samples_sets_each_pipelines_best_of_n(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    records = _evaluate(capsys, tmp_path, "--samples", "2")
+    header = next(record for record in records if record["type"] == "sweep")
+    pipelines = header["pipelines"]
+    assert isinstance(pipelines, dict) and pipelines["none"]["samples"] == 2
+    assert header["draws"] == 1
+    assert len([record for record in records if record["type"] == "trial"]) == 1
+
+
+def test_evaluate_backend_usage_errors_match_generate(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    manifest = _one_image_manifest(tmp_path)
+    for flags, needle in [
+        (["--backend", "gpt"], "llm_backends has no 'gpt'"),
+        (["--responses", "x"], "--backend replay"),
+        (["--api-base", "http://127.0.0.1:9/v1"], "need --llm MODEL"),
+        (["--llm", "openai/gpt-4o", "--backend", "offline"], "not both"),
+    ]:
+        for command in (
+            ["evaluate", manifest, "--out", tmp_path / "run", "--executor", "thread"],
+            ["generate", "--category", "hammer", "--out", tmp_path / "g"],
+        ):
+            code, _, err = run(capsys, *command, *flags)
+            assert_usage_error(code, err, needle)

@@ -12,6 +12,7 @@ import prompt2craft as p2c
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.evaluation.similarity import similarity
+from prompt2craft.stages.position.kernel import get_kernel
 
 
 @pytest.fixture
@@ -22,7 +23,7 @@ def table_files(tmp_path: Path) -> tuple[Path, Path]:
     plan = tmp_path / "table.json"
     plan.write_text(p2c.get_category("table").template_json(), encoding="utf-8")
     assembly = p2c.check_position(p2c.get_category("table").template).assembly
-    mesh = p2c.get_kernel("manifold").exterior_mesh(assembly).copy()
+    mesh = get_kernel("manifold").exterior_mesh(assembly).copy()
     mesh.apply_transform(trimesh.transformations.rotation_matrix(1.5707963267948966, [0, 0, 1]))
     reference = tmp_path / "turned.stl"
     mesh.export(reference)

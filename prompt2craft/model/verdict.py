@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import html
+import json
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict
 
@@ -82,14 +84,86 @@ class Verdict(BaseModel):
         codes = _counted(self.codes)
         return f"failed at {self.failed_stage}: {codes} ({parts})"
 
+    def describe(self, source: str = "the answer") -> str:
+        """The verdict for a person (what ``prompt2craft validate`` prints): a headline naming
+        the scene, then every failure of the failing stage with its code and location, or the
+        physics measurements when it passed, then every warning.
+
+        Args:
+            source: What was judged, for the headline (a file name, ``"the best attempt"``).
+        """
+        physics = self._physics_report()
+        if self.ok:
+            count = len(self.plan) if self.plan is not None else 0
+            lines = [
+                f"ok: {count} parts, valid against scene '{self.scene}' "
+                f"(stages: {', '.join(self.stages)})"
+            ]
+            if physics is not None:
+                lines.append(f"  physics: {json.dumps(physics.measurements, default=str)}")
+        elif (failed := self.failed_report) is not None:
+            lines = [
+                f"invalid: {source} failed the {failed.stage} stage against scene "
+                f"'{self.scene}' with {len(failed.failures)} failure(s):"
+            ]
+            lines += [f"  {_located(failure)}" for failure in failed.failures]
+        else:  # no stage failed, yet not ok: physics was asked for and did not run
+            lines = [f"invalid: {source} against scene '{self.scene}': {self.summary()}"]
+        return "\n".join(lines + self._warning_lines())
+
+    def describe_json(self) -> dict[str, Any]:
+        """The verdict for a program (``prompt2craft validate --json``, without ``file``).
+
+        Keys: ``ok``, ``scene``, ``stages`` (names of the stages run), ``failed_stage``,
+        ``parts`` (count or None), ``failures`` (``code``, ``message``, ``location``, ``stage``,
+        ``details``), ``warnings`` (``stage``, ``message``), ``plan`` (paper JSON, or None when
+        invalid), ``assembly``, ``measurements`` (physics, or None) and ``duration_s`` per stage.
+        """
+        physics = self._physics_report()
+        return {
+            "ok": self.ok,
+            "scene": self.scene,
+            "stages": self.stages,
+            "failed_stage": self.failed_stage,
+            "parts": len(self.plan) if self.plan is not None else None,
+            "failures": [
+                {
+                    "code": failure.code,
+                    "message": failure.message,
+                    "location": failure.location,
+                    "stage": report.stage,
+                    "details": failure.details,
+                }
+                for report in self.reports
+                for failure in report.failures
+            ],
+            "warnings": [
+                {"stage": report.stage, "message": warning}
+                for report in self.reports
+                for warning in report.warnings
+            ],
+            "plan": json.loads(self.plan.to_json()) if self.plan is not None else None,
+            "assembly": json.loads(self.assembly.to_json()) if self.assembly is not None else None,
+            "measurements": physics.measurements if physics is not None else None,
+            "duration_s": {report.stage: round(report.duration_s, 6) for report in self.reports},
+        }
+
+    def _physics_report(self) -> StageReport | None:
+        return next((report for report in self.reports if report.stage == "physics"), None)
+
+    def _warning_lines(self) -> list[str]:
+        return [
+            f"  warning ({report.stage}): {warning}"
+            for report in self.reports
+            for warning in report.warnings
+        ]
+
     def __str__(self) -> str:
         lines = [self.summary()]
         report = self.failed_report
         if report is not None:
             lines += [f"  [{failure.code}] {failure.message}" for failure in report.failures]
-        for stage_report in self.reports:
-            lines += [f"  warning ({stage_report.stage}): {w}" for w in stage_report.warnings]
-        return "\n".join(lines)
+        return "\n".join(lines + self._warning_lines())
 
     def __repr__(self) -> str:
         return (
@@ -109,6 +183,14 @@ class Verdict(BaseModel):
             f"<table><tr><th>stage</th><th>result</th><th>codes</th><th>time</th></tr>{rows}"
             f"</table>"
         )
+
+
+def _located(failure: Failure) -> str:
+    """``[code] location: message``; the location only when the message does not start with it
+    (messages usually do: they are LLM feedback)."""
+    where = failure.location
+    prefix = f"{where}: " if where and not failure.message.startswith(where) else ""
+    return f"[{failure.code}] {prefix}{failure.message}"
 
 
 def _counted(codes: list[str]) -> str:

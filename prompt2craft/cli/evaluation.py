@@ -1,0 +1,121 @@
+"""Commands that measure: ``evaluate`` (a sweep), ``report``, ``baseline`` and ``similarity``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from prompt2craft.cli.inputs import load_scene
+from prompt2craft.cli.output import (
+    EXIT_INTERNAL,
+    EXIT_INVALID,
+    EXIT_OK,
+    PROG,
+    error,
+    print_json,
+)
+from prompt2craft.cli.parser import backend_options
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """``prompt2craft evaluate``: every strategy over every image, logged to a run folder."""
+    from prompt2craft.evaluation.sweep import evaluate
+
+    options: dict[str, Any] = {}
+    if args.samples is not None:  # else each pipeline keeps its own (the config's, or 1)
+        options["samples"] = args.samples
+    result = evaluate(
+        args.manifest,
+        out=args.out,
+        config=args.config,
+        **backend_options(args),
+        strategies=args.strategy or (),
+        draws=args.draws,
+        seed=args.seed,
+        concurrency=args.concurrency,
+        executor=args.executor,
+        progress=False if args.quiet else None,
+        **options,
+    )
+    print(result)
+    if result.internal_errors:
+        error(
+            args.command,
+            f"internal error: {result.internal_errors} of {result.trials} trials could not be "
+            f"judged (prompt2craft's failure, not the LLM's; logged with status 'error', not "
+            f"counted in the report). Fix it and run the same command to judge them again.",
+        )
+        return EXIT_INTERNAL
+    return EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``prompt2craft report``: the paper's tables and plots from a run log."""
+    from prompt2craft.evaluation.report import default_report_folder, report
+
+    result = report(args.run)
+    out = Path(args.out) if args.out is not None else default_report_folder(args.run)
+    written = result.write(out)
+    for warning in result.warnings:  # mixed versions, or not the lock's: also atop report.md
+        print(f"{PROG} report: warning: {warning}", file=sys.stderr)
+    if args.json:
+        tables = {"table1": result.table1, "table2": result.table2, "table3": result.table3}
+        print_json(
+            {
+                "out": str(out),
+                "files": sorted(written),
+                "names": result.names,
+                **{
+                    name: None if frame is None else json.loads(frame.to_json(orient="records"))
+                    for name, frame in tables.items()
+                },
+                "notes": result.notes,
+                "internal_errors": result.internal_errors,
+                "versions": result.versions,
+                "warnings": result.warnings,
+            }
+        )
+    else:
+        print(result.markdown())
+        print(f"wrote {out}/: {', '.join(sorted(written))}")
+    return EXIT_OK
+
+
+def cmd_baseline(args: argparse.Namespace) -> int:
+    """``prompt2craft baseline``: the mesh-fitting baseline on a part-segmented mesh."""
+    from prompt2craft.evaluation.baseline import baseline
+
+    result = baseline(
+        args.parts, category=args.category, scene=args.scene, frame=args.frame, scale=args.scale
+    )
+    written = result.save(args.out)
+    verdict = result.verdict
+    status = "passed" if verdict is not None and verdict.ok else "failed"
+    codes = ", ".join(verdict.codes) if verdict is not None and verdict.codes else "none"
+    print(
+        f"{len(result.primitives)} parts, scale {result.scale_mm_per_unit:g} mm/unit; "
+        f"craft {status} (failures: {codes}); wrote {', '.join(map(str, written.values()))}"
+    )
+    return EXIT_OK if verdict is not None and verdict.ok else EXIT_INVALID
+
+
+def cmd_similarity(args: argparse.Namespace) -> int:
+    """``prompt2craft similarity``: Chamfer, Hausdorff and F-score against a reference mesh."""
+    from prompt2craft.evaluation.similarity import similarity
+
+    measured = similarity(
+        args.craft,
+        args.reference,
+        align=args.align,
+        scene=load_scene(args.scene) if args.scene else None,
+        n_points=args.points,
+        seed=args.seed,
+    )
+    if args.json:
+        print_json(measured.model_dump(mode="json"))
+    else:
+        print(measured)
+    return EXIT_OK

@@ -1,0 +1,482 @@
+"""The ``prompt2craft`` argument parser: every subcommand's arguments, the shared argument types."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from prompt2craft.cli.output import (
+    EXIT_INTERNAL,
+    EXIT_INVALID,
+    EXIT_LLM,
+    EXIT_OK,
+    EXIT_USAGE,
+    PROG,
+)
+
+SCENE_HELP = "scene file (.toml or .json); the default scene if omitted"
+OUT_HELP = "write to FILE instead of stdout (an existing file is replaced, its folder must exist)"
+
+SAMPLES_HELP = (
+    "best of N: independent chains per craft, the best one kept (the pipeline's samples; "
+    "default: the config's, else 1)"
+)
+BACKEND_OPTIONS = (
+    "llm",
+    "backend",
+    "responses",
+    "api_base",
+    "api_key_env",
+    "reasoning_effort",
+    "temperature",
+)
+"""The backend flags' destinations: the keywords of ``llm.spec.backend_spec`` (and of
+``evaluation.sweep.evaluate``); ``add_backend_flags`` adds them, ``backend_options`` reads them."""
+
+
+# ----------------------------------------------------------------------------------------- types
+
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("prompt2craft")
+    except metadata.PackageNotFoundError:  # running from a source tree that was never installed
+        return "unknown (not installed; run: pip install .)"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``, read from the package metadata only when asked for (importlib.metadata
+    costs ~25 ms, on every command otherwise)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        print(f"{parser.prog} {_version()}")
+        parser.exit()
+
+
+def whole(minimum: int) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``minimum``."""
+
+    def parse(value: str) -> int:
+        try:
+            number = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number >= {minimum}, got {value!r}"
+            ) from None
+        if number < minimum:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {value}")
+        return number
+
+    return parse
+
+
+seed = whole(0)
+"""``--seed``: a whole number >= 0."""
+positive = whole(1)
+"""A whole number >= 1 (``--samples``, ``--draws``, ``--points``, …)."""
+
+
+def pixels(value: str) -> int:
+    """``--width`` / ``--height``: 1 to ``MAX_RENDER_SIDE_PX`` pixels."""
+    from prompt2craft.stages.physics.render import MAX_RENDER_SIDE_PX
+
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number of pixels, got {value!r}"
+        ) from None
+    if not 1 <= number <= MAX_RENDER_SIDE_PX:
+        raise argparse.ArgumentTypeError(f"must be 1 to {MAX_RENDER_SIDE_PX} pixels, got {value}")
+    return number
+
+
+# ----------------------------------------------------------------------------------------- backend
+
+
+def add_backend_flags(parser: argparse.ArgumentParser) -> None:
+    """Add the backend flags (``BACKEND_OPTIONS``) to a subcommand, as a group of their own.
+
+    ``generate`` and ``evaluate`` both take exactly these; ``backend_options`` reads them for
+    ``llm.spec.backend_spec``, so a backend is named the same way in both commands.
+    """
+    group = parser.add_argument_group(
+        "backend",
+        "Which LLM answers (default: the config's backend, else the offline template planner). "
+        "--llm and --backend exclude each other; --temperature alone changes the default one.",
+    )
+    group.add_argument(
+        "--llm",
+        metavar="MODEL",
+        help="litellm model string, e.g. openai/o4-mini-2025-04-16 (a bare name with --api-base)",
+    )
+    group.add_argument("--backend", metavar="NAME", help="registered backend (offline, replay…)")
+    group.add_argument(
+        "--responses", metavar="FILE_OR_DIR", help="recorded answers for --backend replay"
+    )
+    group.add_argument(
+        "--api-base", metavar="URL", help="OpenAI-compatible server URL (with --llm)"
+    )
+    group.add_argument(
+        "--api-key-env",
+        metavar="VAR",
+        help="environment variable holding the API key (with --llm)",
+    )
+    group.add_argument(
+        "--reasoning-effort",
+        metavar="LEVEL",
+        help="for reasoning models, e.g. low, medium or high (with --llm)",
+    )
+    group.add_argument(
+        "--temperature", type=float, metavar="T", help="sampling temperature of the backend"
+    )
+
+
+def backend_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The backend flags' values, as keywords of ``llm.spec.backend_spec``."""
+    return {name: getattr(args, name) for name in BACKEND_OPTIONS}
+
+
+# ----------------------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``prompt2craft`` with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description=(
+            "Turn an image of an object into a craft of cuboids and cylinders: plan crafts with "
+            "an LLM backend, validate plans and LLM answers (format, placement and collisions, "
+            "physics), simulate, render and export crafts, inspect categories, scenes, prompts "
+            "and the plan schema."
+        ),
+        epilog=(
+            f"Exit codes: {EXIT_OK} ok, {EXIT_INVALID} invalid (no craft passed), {EXIT_USAGE} "
+            f"usage error, {EXIT_LLM} LLM provider failed, {EXIT_INTERNAL} internal error. Run "
+            f"'{PROG} COMMAND --help' for a command's options."
+        ),
+    )
+    parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an internal error"
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the traceback of an internal error",
+    )
+
+    generate = commands.add_parser(
+        "generate",
+        parents=[common],
+        help="generate a craft from an image with an LLM (default: the offline planner)",
+        description=(
+            "The paper's method end to end: build the prompt from the image, the category's "
+            "template and the scene; ask the LLM backend for a plan; judge it (format, "
+            "position, the category's physics function test); re-prompt as the strategy says. "
+            "Writes craft.json, attempts.json, craft.glb, craft.xml and render.png to --out "
+            "(existing files there are replaced). The default backend is the offline template "
+            "planner: no API key needed. API keys are read from the environment only."
+        ),
+        epilog=(
+            f"Exit codes: {EXIT_OK} a craft passed every stage, {EXIT_INVALID} the attempts ended "
+            f"without one, {EXIT_USAGE} usage or configuration error, {EXIT_LLM} the LLM provider "
+            f"failed, {EXIT_INTERNAL} internal error."
+        ),
+    )
+    generate.add_argument("image", metavar="IMAGE", nargs="?", help="photo (PNG, JPEG or WebP)")
+    generate.add_argument("--category", required=True, help="category name, e.g. hammer")
+    generate.add_argument("--function", metavar="TEST", help="function test (default: category's)")
+    generate.add_argument(
+        "--strategy",
+        help="none, resample (default), feedback-presim, feedback, repair+resample, "
+        "repair+feedback or registered",
+    )
+    generate.add_argument("--samples", type=positive, metavar="N", help=SAMPLES_HELP)
+    generate.add_argument("--config", metavar="FILE", help="pipeline config (TOML); flags win")
+    generate.add_argument("--cache", metavar="DIR", help="cache LLM answers in DIR")
+    generate.add_argument("--seed", type=seed, default=0, help="run seed, >= 0 (default 0)")
+    generate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    generate.add_argument("--out", metavar="DIR", required=True, help="folder for the results")
+    generate.add_argument("--json", action="store_true", help="print one JSON object")
+    generate.add_argument("--quiet", action="store_true", help="no line per attempt on stderr")
+    add_backend_flags(generate)
+    generate.set_defaults(handler="cmd_generate")
+
+    validate = commands.add_parser(
+        "validate",
+        parents=[common],
+        help="check a plan JSON or a raw LLM answer; exit 0 valid, 1 invalid, 2 usage error",
+        description=(
+            "Check a plan JSON file or a raw LLM answer (markdown or prose around the JSON) "
+            "against a scene. Prints a verdict, or every failure with its code and location."
+        ),
+    )
+    validate.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    validate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    validate.add_argument("--json", action="store_true", help="print one JSON object")
+    validate.add_argument(
+        "--function",
+        metavar="TEST",
+        help="also run this physics function test (hit, support, rolling, or a registered one)",
+    )
+    validate.add_argument("--seed", type=seed, default=0, help="seed of the function test (>= 0)")
+    validate.set_defaults(handler="cmd_validate")
+
+    simulate = commands.add_parser(
+        "simulate",
+        parents=[common],
+        help="validate a plan or answer and run a physics function test; print its measurements",
+        description=(
+            "Validate, place and simulate a craft in MuJoCo under a function test (hit, "
+            "support, rolling, or a registered one). Exit 0 when it performs the function."
+        ),
+    )
+    simulate.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    simulate.add_argument("--function", metavar="TEST", required=True, help="function test name")
+    simulate.add_argument("--seed", type=seed, default=0, help="seed of the function test (>= 0)")
+    simulate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    simulate.add_argument("--json", action="store_true", help="print one JSON object")
+    simulate.set_defaults(handler="cmd_validate", show_measurements=True)
+
+    render = commands.add_parser(
+        "render",
+        parents=[common],
+        help="validate a plan or answer and render its craft to a PNG (offscreen OpenGL)",
+        description=(
+            "Validate and place a craft and draw it offscreen with MuJoCo (EGL, or OSMesa). "
+            "Without a working OpenGL backend it says which packages to install."
+        ),
+    )
+    render.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    render.add_argument(
+        "--out",
+        metavar="FILE",
+        required=True,
+        help="PNG file to write (.png; an existing file is replaced, its folder must exist)",
+    )
+    render.add_argument("--camera", default="iso", choices=("iso", "front", "side", "top"))
+    render.add_argument(
+        "--width", type=pixels, default=640, help="pixels (default 640, at most 4096)"
+    )
+    render.add_argument(
+        "--height", type=pixels, default=480, help="pixels (default 480, at most 4096)"
+    )
+    render.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    render.set_defaults(handler="cmd_render")
+
+    export = commands.add_parser(
+        "export",
+        parents=[common],
+        help="write a validated craft as GLB, glTF, STL, OBJ, JSON or MJCF (.xml)",
+        description=(
+            "Validate a plan or raw LLM answer, place it and write the assembly to a file "
+            "(format from the suffix or --format; .xml is the MuJoCo model, MJCF). A craft that "
+            "places but fails a check is still written, with exit code 1. See docs/exports.md."
+        ),
+    )
+    export.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    export.add_argument(
+        "--out",
+        metavar="FILE",
+        required=True,
+        help=(
+            "file to write, e.g. bus.glb (an existing file is replaced, its folder must exist; "
+            "the suffix must agree with --format)"
+        ),
+    )
+    export.add_argument("--format", choices=("glb", "gltf", "stl", "obj", "json", "mjcf"))
+    export.add_argument("--units", choices=("mm", "m"), help="override the format's own units")
+    export.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    export.set_defaults(handler="cmd_export")
+
+    cats = commands.add_parser(
+        "categories",
+        parents=[common],
+        help="list the registered categories with their function and template size",
+        description="List every registered category: its function test and template part count.",
+    )
+    cats.add_argument("--json", action="store_true", help="print a JSON list")
+    cats.set_defaults(handler="cmd_categories")
+
+    template = commands.add_parser(
+        "template",
+        parents=[common],
+        help="print a category's template plan (paper JSON)",
+        description="Print a category's template plan as the paper's JSON (a list of parts).",
+    )
+    template.add_argument("category", metavar="CATEGORY", help="category name, e.g. hammer")
+    template.add_argument("--out", metavar="FILE", help=OUT_HELP)
+    template.set_defaults(handler="cmd_template")
+
+    scene = commands.add_parser(
+        "scene",
+        parents=[common],
+        help="list the available objects of a scene",
+        description="List the available objects (cuboids and cylinders, mm) of a scene.",
+    )
+    scene.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    scene.add_argument("--json", action="store_true", help="print one JSON object")
+    scene.set_defaults(handler="cmd_scene")
+
+    schema = commands.add_parser(
+        "schema",
+        parents=[common],
+        help="print the JSON Schema of the plan format",
+        description="Print the JSON Schema of the plan format (what the LLM must output).",
+    )
+    schema.add_argument("--out", metavar="FILE", help=OUT_HELP)
+    schema.set_defaults(handler="cmd_schema")
+
+    prompt = commands.add_parser(
+        "prompt",
+        parents=[common],
+        help="print the initial prompt for a category, for inspection",
+        description="Print the initial prompt the LLM receives for a category (text or messages).",
+    )
+    prompt.add_argument("category", metavar="CATEGORY", help="category name, e.g. hammer")
+    prompt.add_argument("--image", metavar="FILE", help="input image (PNG, JPEG or WebP)")
+    prompt.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    prompt.add_argument("--json", action="store_true", help="print the chat messages as JSON")
+    prompt.set_defaults(handler="cmd_prompt")
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        parents=[common],
+        help="sweep strategies over a dataset (resumable run log)",
+        description=(
+            "Run every strategy over every image of MANIFEST (CSV or JSON manifest, or a folder "
+            "CATEGORY/*.png), logging every request, answer and verdict to RUN_DIR/run.jsonl. "
+            "Each image gets --draws independent trials per strategy; --samples makes each trial "
+            "a best of N (as for generate). Run the same command again to resume an interrupted "
+            "sweep. Tables: `prompt2craft report RUN_DIR`."
+        ),
+    )
+    evaluate.add_argument("manifest", metavar="MANIFEST", help="manifest or dataset folder")
+    evaluate.add_argument("--out", metavar="RUN_DIR", required=True, help="run folder")
+    evaluate.add_argument("--config", metavar="FILE", help="pipeline config (TOML)")
+    evaluate.add_argument(
+        "--strategy",
+        action="append",
+        help="a strategy, e.g. resample or repair+resample (repeat; default: the paper's four)",
+    )
+    evaluate.add_argument("--samples", type=positive, metavar="N", help=SAMPLES_HELP)
+    evaluate.add_argument(
+        "--draws",
+        type=positive,
+        default=1,
+        metavar="N",
+        help="independent trials per image, each logged and counted (default 1)",
+    )
+    evaluate.add_argument("--seed", type=seed, default=0, help="sweep seed (default 0)")
+    evaluate.add_argument(
+        "--concurrency", type=positive, default=8, help="LLM requests in flight (default 8)"
+    )
+    evaluate.add_argument(
+        "--executor", default="local", help="local (processes), thread, dask or dask:ADDRESS"
+    )
+    evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_backend_flags(evaluate)
+    evaluate.set_defaults(handler="cmd_evaluate")
+
+    report = commands.add_parser(
+        "report",
+        parents=[common],
+        help="write the paper's tables from a run log",
+        description=(
+            "Read RUN_DIR/run.jsonl and write table1.csv, table2.csv (with references), "
+            "table3.csv, trials.csv, success.png, failures.png and report.md to --out "
+            "(default RUN_DIR/report)."
+        ),
+    )
+    report.add_argument("run", metavar="RUN_DIR", help="run folder of `prompt2craft evaluate`")
+    report.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/report)")
+    report.add_argument(
+        "--json", action="store_true", help="print the tables, files and notes as JSON"
+    )
+    report.set_defaults(handler="cmd_report")
+
+    base = commands.add_parser(
+        "baseline",
+        parents=[common],
+        help="fit a part-segmented mesh to scene objects (the paper's PartCrafter* baseline)",
+        description=(
+            "Read a GLB/glTF with a node per part or a folder of part meshes, fit each part to "
+            "a cuboid or cylinder, choose scene objects, infer connections, judge the plan and "
+            "write craft.json, craft.glb and baseline.json to --out. See docs/baseline.md."
+        ),
+    )
+    base.add_argument("parts", metavar="PARTS", help="GLB/glTF scene or folder of part meshes")
+    base.add_argument("--category", required=True, help="category (its function is tested)")
+    base.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    base.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    base.add_argument("--frame", choices=("auto", "craft", "gltf"), default="auto")
+    base.add_argument("--scale", type=float, help="mm per mesh unit (default: chosen)")
+    base.set_defaults(handler="cmd_baseline")
+
+    mend = commands.add_parser(
+        "repair",
+        parents=[common],
+        help="search for a few small edits that make a failed plan pass every stage",
+        description=(
+            "Repair a plan or raw LLM answer locally, before any re-prompt: a search over small "
+            "edits (a contact face or alignment, an orientation, the nearest object, a hole "
+            "moved to the centre, a joint type, a dropped part) guided by the failures, with "
+            "the stages as the judge. Exit 0 when the returned plan passes, 1 when no repair "
+            "was found within the budget. --out writes the repaired plan (replaced if it exists)."
+        ),
+    )
+    mend.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
+    mend.add_argument("--function", metavar="TEST", help="physics function test (default: none)")
+    mend.add_argument("--budget", type=float, default=2.0, help="search time budget, s (2)")
+    mend.add_argument("--max-edits", type=positive, default=2, help="edits combined (2)")
+    mend.add_argument(
+        "--max-candidates",
+        type=positive,
+        metavar="N",
+        help="the most candidates judged, >= 1 (default: no limit, only --budget); with a "
+        "--budget never reached, the search does not depend on the machine's speed",
+    )
+    mend.add_argument("--seed", type=seed, default=0, help="seed of the function test (>= 0)")
+    mend.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    mend.add_argument("--out", metavar="FILE", help="write the repaired plan (paper JSON)")
+    mend.add_argument("--json", action="store_true", help="print one JSON object")
+    mend.set_defaults(handler="cmd_repair")
+
+    similar = commands.add_parser(
+        "similarity",
+        parents=[common],
+        help="Chamfer, Hausdorff and F-score@0.1 of a craft against a reference mesh",
+        description=(
+            "Compare a craft (a plan JSON or raw LLM answer, placed; or a mesh file: GLB, glTF, "
+            "OBJ, STL, PLY, OFF) with a reference mesh as the paper does: each mesh scaled so "
+            "its longest side is 2 about its bounding-box centre, surface samples on each, "
+            "nearest neighbours both ways. See docs/metrics.md."
+        ),
+    )
+    similar.add_argument("craft", metavar="CRAFT_OR_MESH", help="plan, LLM answer or mesh file")
+    similar.add_argument("reference", metavar="REFERENCE_MESH", help="reference mesh file")
+    similar.add_argument(
+        "--align",
+        choices=("none", "yaw4"),
+        default="none",
+        help="none: as placed (the paper); yaw4: best of four quarter turns about Z",
+    )
+    similar.add_argument(
+        "--points", type=positive, default=100_000, help="samples per surface (default 100000)"
+    )
+    similar.add_argument("--seed", type=seed, default=0, help="sampling seed (>= 0)")
+    similar.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
+    similar.add_argument("--json", action="store_true", help="print one JSON object")
+    similar.set_defaults(handler="cmd_similarity")
+
+    return parser
