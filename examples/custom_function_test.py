@@ -11,12 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 import prompt2craft as p2c
+from prompt2craft.stages.physics.simulation import Simulation
 
 
 @p2c.function_tests.register("lab.edge_load.v1")
-def edge_load(
-    sim: p2c.Simulation, rng: np.random.Generator, *, mass_kg: float = 2.0
-) -> p2c.Outcome:
+def edge_load(sim: Simulation, rng: np.random.Generator, *, mass_kg: float = 2.0) -> p2c.Outcome:
     """A weight on the front edge of the top for 1 s; the top must move less than 5 mm."""
     top = "Tabletop_1"
     edge = sim.part_point(top, (70, 0, 7.5))  # near the front edge of the top face, mm

@@ -6,6 +6,7 @@ Run: python examples/custom_validator.py
 from __future__ import annotations
 
 import prompt2craft as p2c
+from prompt2craft.stages.validation import ValidationContext
 
 
 class NoLongerThan200mm(p2c.Validator):
@@ -13,7 +14,7 @@ class NoLongerThan200mm(p2c.Validator):
 
     stage = "format"
 
-    def check(self, context: p2c.ValidationContext) -> p2c.StageReport:
+    def check(self, context: ValidationContext) -> p2c.StageReport:
         failures = []
         for part in context.plan:
             obj = context.scene[part.available_obj]

@@ -1,4 +1,8 @@
-"""The exception hierarchy: every error prompt2craft raises derives from ``Prompt2CraftError``."""
+"""The exception hierarchy: every error prompt2craft raises derives from ``Prompt2CraftError``.
+
+Every public exception class is defined here (``tests/test_facade.py`` checks it); another
+module may define only a private control-flow exception (``_Stop``) that its stage catches.
+"""
 
 from __future__ import annotations
 
@@ -93,6 +97,11 @@ class InternalError(Prompt2CraftError, RuntimeError):
 
     # No ``__reduce__`` needed: ``BaseException.__reduce__`` gives ``(type, args, __dict__)``,
     # so ``component`` survives pickling to and from process and Dask workers (tested).
+
+
+class EditError(Prompt2CraftError, ValueError):
+    """A plan edit (``model/edits.py``) that is malformed, or that does not fit the plan it is
+    applied to."""
 
 
 class DatasetError(ConfigurationError):

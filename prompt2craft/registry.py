@@ -22,7 +22,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, overload
 
 from prompt2craft.errors import (
     ConfigurationError,
@@ -35,6 +35,8 @@ from prompt2craft.errors import (
 from prompt2craft.suggest import close_matches, did_you_mean
 
 T = TypeVar("T")
+R = TypeVar("R")
+"""What ``register`` is given (and returns): the object, checked when registered."""
 
 VERSIONED_NAME = re.compile(r"^[a-z][a-z0-9_]*(?:\.[a-z][a-z0-9_]*)*\.v[0-9]+$")
 PLAIN_NAME = re.compile(r"^[a-z][a-z0-9_]*(?:\.[a-z][a-z0-9_]*)*$")
@@ -75,7 +77,7 @@ def split_version(name: str) -> tuple[str, int | None]:
     return (match.group(1), int(match.group(2))) if match else (name, None)
 
 
-def origin_of(obj: Any) -> str:
+def origin_of(obj: object) -> str:
     """Where an object was defined: ``module:qualname`` of it (or of its class, for instances).
 
     Re-running a notebook cell that defines the same function gives the same origin, so the
@@ -111,7 +113,7 @@ class Registry(Generic[T]):
         *,
         builtin_modules: tuple[str, ...] = (),
         versioned: bool = True,
-        check: Callable[[str, Any], None] | None = None,
+        check: Callable[[str, Any], object] | None = None,
         defaults: dict[str, str] | None = None,
     ) -> None:
         self.kind = kind
@@ -129,9 +131,19 @@ class Registry(Generic[T]):
 
     # ------------------------------------------------------------------ registration
 
+    @overload
     def register(
-        self, name: str, obj: T | None = None, *, override: bool = False, origin: str | None = None
-    ) -> Any:
+        self, name: str, obj: None = None, *, override: bool = False, origin: str | None = None
+    ) -> Callable[[R], R]: ...
+
+    @overload
+    def register(
+        self, name: str, obj: R, *, override: bool = False, origin: str | None = None
+    ) -> R: ...
+
+    def register(
+        self, name: str, obj: object = None, *, override: bool = False, origin: str | None = None
+    ) -> object:
         """Register ``obj`` under ``name``; without ``obj``, return a decorator.
 
         Re-registering a name from the same origin (same module and qualified name, e.g. a
@@ -141,7 +153,7 @@ class Registry(Generic[T]):
         """
         if obj is None:
 
-            def decorator(target: T) -> T:
+            def decorator(target: R) -> R:
                 self.register(name, target, override=override, origin=origin)
                 return target
 
@@ -153,7 +165,7 @@ class Registry(Generic[T]):
         self._add(Entry(name, factory, origin, source), override=override)
         return obj
 
-    def _checked(self, name: str, obj: Any) -> Any:
+    def _checked(self, name: str, obj: object) -> Any:
         """``obj`` as passed by ``check`` (or its replacement factory)."""
         if self._check is None:
             return obj
@@ -251,7 +263,7 @@ class Registry(Generic[T]):
 
     # ------------------------------------------------------------------ building
 
-    def build(self, spec: Any, **options: Any) -> Any:
+    def build(self, spec: object, **options: Any) -> Any:
         """Make a component from a name, a spec dict or a live object.
 
         Args:
@@ -425,13 +437,13 @@ SPEC_ATTRIBUTE = "_p2c_spec"
 """Where ``Registry.build`` records the spec a component was built from."""
 
 
-def _attach_spec(component: Any, spec: dict[str, Any]) -> None:
+def _attach_spec(component: object, spec: dict[str, Any]) -> None:
     # e.g. __slots__ or a builtin: to_config says so later
     with contextlib.suppress(AttributeError, TypeError):
         object.__setattr__(component, SPEC_ATTRIBUTE, spec)
 
 
-def to_config(component: Any) -> dict[str, Any]:
+def to_config(component: object) -> dict[str, Any]:
     """The spec ``{"type": name, **options}`` that ``Registry.build`` makes ``component`` from.
 
     A component's own ``to_config()`` method wins (e.g. a backend that must leave its API key
@@ -447,7 +459,7 @@ def to_config(component: Any) -> dict[str, Any]:
     return _recorded_spec(component)
 
 
-def _recorded_spec(component: Any) -> dict[str, Any]:
+def _recorded_spec(component: object) -> dict[str, Any]:
     spec = getattr(component, SPEC_ATTRIBUTE, None)
     if isinstance(spec, dict):
         return copy.deepcopy(spec)
@@ -466,7 +478,7 @@ class Component:
         return _recorded_spec(self)
 
 
-def accepted_options(factory: Any) -> tuple[list[str], list[str], bool]:
+def accepted_options(factory: Callable[..., object]) -> tuple[list[str], list[str], bool]:
     """A factory's keyword options: (all names, required names, takes ``**kwargs``)."""
     try:
         signature = inspect.signature(factory)
@@ -505,6 +517,6 @@ def _check_options(kind: str, entry: Entry[Any], options: dict[str, Any]) -> Non
         )
 
 
-def _short(value: Any, limit: int = 120) -> str:
+def _short(value: object, limit: int = 120) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -14,6 +14,7 @@ from prompt2craft.llm.base import LLMBackend
 from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut, PosedPart
 from prompt2craft.model.category import FUNCTIONS
 from prompt2craft.model.exchange import LLMRequest, LLMResponse
+from prompt2craft.model.plan import ContactType, Face
 from prompt2craft.registry import PLAIN_NAME, VERSIONED_NAME, Registry
 from prompt2craft.stages.position.placement import place
 from prompt2craft.stages.validation import ValidationContext
@@ -114,7 +115,7 @@ def _broken_position_context() -> ValidationContext:
     declared contact with a gap, a part outside its hole, a part connected to nothing, and
     unconnected parts 0.5 mm apart."""
     hole = HoleCut(
-        name="Hole_1", axis=2, full=True, entry_face=p2c.Face.TOP, center_mm=(100, 0, 10),
+        name="Hole_1", axis=2, full=True, entry_face=Face.TOP, center_mm=(100, 0, 10),
         length_mm=20, diameter_mm=11, inserted_part="Pin_1",
     )  # fmt: skip
     pin = PosedPart(
@@ -130,13 +131,13 @@ def _broken_position_context() -> ValidationContext:
         box("Alone_1", (0, -200, 10)),
         box("Near_1", (0, -200, 30.5)),  # 0.5 mm above Alone_1, connected to nothing
     )
-    surface = {"contact_type": p2c.ContactType.SURFACE, "fixed": True}
+    surface = {"contact_type": ContactType.SURFACE, "fixed": True}
     connections = (
-        AssemblyConnection(part="B_1", to_part="A_1", to_face=p2c.Face.BACK, **surface),
-        AssemblyConnection(part="C_1", to_part="A_1", to_face=p2c.Face.RIGHT, **surface),
-        AssemblyConnection(part="Host_1", to_part="B_1", to_face=p2c.Face.BACK, **surface),
+        AssemblyConnection(part="B_1", to_part="A_1", to_face=Face.BACK, **surface),
+        AssemblyConnection(part="C_1", to_part="A_1", to_face=Face.RIGHT, **surface),
+        AssemblyConnection(part="Host_1", to_part="B_1", to_face=Face.BACK, **surface),
         AssemblyConnection(
-            part="Pin_1", to_part="Host_1", contact_type=p2c.ContactType.INSERTED, fixed=False,
+            part="Pin_1", to_part="Host_1", contact_type=ContactType.INSERTED, fixed=False,
             to_modification="Hole_1",
         ),
     )  # fmt: skip

@@ -11,6 +11,7 @@ import prompt2craft as p2c
 from prompt2craft.evaluation.dataset import load_dataset
 from prompt2craft.evaluation.report import report, write_report
 from prompt2craft.evaluation.sweep import sweep
+from prompt2craft.pipeline.export import export_assembly
 
 pytest.importorskip("pandas")
 
@@ -26,11 +27,11 @@ def make_dataset(folder: Path, *, parts: bool) -> Path:
     for category in CATEGORIES:
         (folder / f"{category}.png").write_bytes((IMAGES / f"{category}.png").read_bytes())
         assembly = p2c.check_position(p2c.get_category(category).template).assembly
-        p2c.export_assembly(assembly, folder / f"{category}-ref.stl")
+        export_assembly(assembly, folder / f"{category}-ref.stl")
         row = {"id": category, "image": f"{category}.png", "category": category}
         row["reference"] = f"{category}-ref.stl"
         if parts:
-            p2c.export_assembly(assembly, folder / f"{category}-parts.glb")
+            export_assembly(assembly, folder / f"{category}-parts.glb")
             row["parts"] = f"{category}-parts.glb"
         rows.append(row)
     path = folder / "manifest.csv"

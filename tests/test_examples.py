@@ -10,6 +10,7 @@ from types import ModuleType
 import pytest
 
 import prompt2craft as p2c
+from prompt2craft.model.plan import plan_json_schema
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -61,7 +62,7 @@ def test_custom_function_test_example_passes_and_is_registered() -> None:
 def test_exported_plan_schema_is_current() -> None:
     """docs/plan-schema.json is what `prompt2craft schema` prints; regenerate it if this fails."""
     shipped = json.loads((EXAMPLES.parent / "docs" / "plan-schema.json").read_text())
-    assert shipped == p2c.plan_json_schema(), "run: prompt2craft schema --out docs/plan-schema.json"
+    assert shipped == plan_json_schema(), "run: prompt2craft schema --out docs/plan-schema.json"
 
 
 def test_pipeline_notebook_runs_offline_and_saves(

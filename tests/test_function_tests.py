@@ -19,6 +19,7 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, RegistryError
+from prompt2craft.model.assembly import Assembly
 from prompt2craft.registry import to_config
 from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_test
 from prompt2craft.stages.physics.functions.rolling import RollingTest
@@ -32,12 +33,12 @@ def template(name: str) -> list[dict[str, Any]]:
     return json.loads(p2c.get_category(name).template_json())
 
 
-def assembly_of(parts: list[dict[str, Any]]) -> p2c.Assembly:
+def assembly_of(parts: list[dict[str, Any]]) -> Assembly:
     return _assembly_of(json.dumps(parts))
 
 
 @functools.cache
-def _assembly_of(plan_json: str) -> p2c.Assembly:
+def _assembly_of(plan_json: str) -> Assembly:
     plan = p2c.parse_plan(plan_json)
     assert plan.ok, plan.report
     position = p2c.check_position(plan.plan)
@@ -421,7 +422,7 @@ def test_concurrent_runs_of_one_name_do_not_share_state(registered: list[str]) -
         assert result.measurements == expected[index % 2]
 
 
-def table() -> p2c.Assembly:
+def table() -> Assembly:
     return assembly_of(template("table"))
 
 

@@ -13,8 +13,10 @@ import pytest
 
 import prompt2craft as p2c
 from prompt2craft.errors import InternalError
+from prompt2craft.model.assembly import Assembly
 from prompt2craft.stages.position import manifold_kernel
 from prompt2craft.stages.position.manifold_kernel import ManifoldKernel, cylinder_segments_keyword
+from prompt2craft.stages.position.placement import place
 
 
 def test_the_keyword_follows_the_installed_major() -> None:
@@ -22,9 +24,9 @@ def test_the_keyword_follows_the_installed_major() -> None:
     assert cylinder_segments_keyword() == ("quality" if major >= 4 else "circular_segments")
 
 
-def _axle_hole_part(segments: int) -> tuple[p2c.Assembly, np.ndarray]:
+def _axle_hole_part(segments: int) -> tuple[Assembly, np.ndarray]:
     """The bus template's body (two FULL holes for the axles) and its mesh's vertices."""
-    assembly = p2c.place(p2c.get_category("bus").template).assembly
+    assembly = place(p2c.get_category("bus").template).assembly
     assert assembly is not None
     body = next(part for part in assembly if part.holes)
     vertices, _ = ManifoldKernel(circular_segments=segments).part_arrays(body)

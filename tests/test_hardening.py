@@ -768,6 +768,7 @@ def test_render_size_is_capped_by_memory_at_the_api() -> None:
 
 def test_wrong_types_at_the_api_are_type_errors() -> None:
     import prompt2craft as p2c
+    from prompt2craft.stages.position.placement import place
 
     plan = p2c.get_category("truck").template
     with pytest.raises(TypeError, match=r"expects an Assembly .* got CraftPlan; place the plan"):
@@ -775,9 +776,9 @@ def test_wrong_types_at_the_api_are_type_errors() -> None:
     with pytest.raises(TypeError, match="place\\(\\) expects a CraftPlan, got str; parse it"):
         p2c.check_position("text")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="expects a CraftPlan, got dict"):
-        p2c.place({"parts": []})  # type: ignore[arg-type]
+        place({"parts": []})  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="expects a Scene"):
-        p2c.place(plan, "scene.toml")  # type: ignore[arg-type]
+        place(plan, "scene.toml")  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------------- the smoke list
@@ -805,11 +806,12 @@ def test_category_files_prompt_folders_and_replay_folders_are_read_safely(tmp_pa
 
     import prompt2craft as p2c
     from prompt2craft.errors import CategoryError, ConfigurationError
+    from prompt2craft.model.category import load_category
 
     fifo = tmp_path / "fifo.json"
     os.mkfifo(fifo)
     with pytest.raises(CategoryError, match=r"not a regular file|FIFO"):
-        p2c.load_category(fifo)
+        load_category(fifo)
     prompts = tmp_path / "prompts"
     prompts.mkdir()
     os.mkfifo(prompts / "initial.txt")

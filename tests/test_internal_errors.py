@@ -28,7 +28,7 @@ import prompt2craft as p2c
 from prompt2craft.cli import EXIT_INTERNAL, main
 from prompt2craft.errors import InternalError
 from prompt2craft.llm.base import llm_backends
-from prompt2craft.llm.offline import TemplatePlanner
+from prompt2craft.llm.offline.planner import TemplatePlanner
 from prompt2craft.model.exchange import LLMRequest, LLMResponse
 from prompt2craft.pipeline.repair import repair
 from prompt2craft.stages.judge import Judge
@@ -378,7 +378,7 @@ def test_cli_evaluate_records_errors_reports_them_apart_and_resumes(
     assert len(hammer_requests) == 1  # shared first attempt, and no re-prompt after the error
     assert_no_feedback(Recording.seen)
 
-    result = p2c.evaluation.report(run_dir)
+    result = p2c.report(run_dir)
     note = "2 of 4 trials ended in an internal error (prompt2craft's, not the LLM's)"
     assert result.internal_errors == 2 and note in (result.internal_error_note or "")
     assert result.table1.attrs["note"] == result.internal_error_note
@@ -402,7 +402,7 @@ def test_cli_evaluate_records_errors_reports_them_apart_and_resumes(
     code, stdout, err = run(capsys, *args)
     assert code == 0, err
     assert Recording.seen == [] and "internal errors" not in stdout
-    result = p2c.evaluation.report(run_dir)
+    result = p2c.report(run_dir)
     assert result.internal_errors == 0 and result.internal_error_note is None
     assert "internal error" not in result.markdown() and "note" not in result.table1.attrs
     assert {t["status"] for t in result.trials.to_dict("records")} == {"ok"}
@@ -418,7 +418,7 @@ def test_a_sweep_where_every_trial_fails_internally_stops(
     pipe = p2c.Pipeline(strategy="none", kernel=broken_kernel)
     run_dir = tmp_path / "run"
     with pytest.raises(InternalError, match="the sweep stopped") as caught:
-        p2c.evaluation.sweep(pipe, manifest, out=run_dir, executor="local", workers=1)
+        p2c.sweep(pipe, manifest, out=run_dir, executor="local", workers=1)
     assert caught.value.component and broken_kernel in caught.value.component
     (trial,) = records(run_dir, "trial")
     assert trial["status"] == "error" and "kernel boom" in trial["error"]["message"]

@@ -16,7 +16,7 @@ from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut
 from prompt2craft.model.plan import ContactType, Face
 from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome
 from prompt2craft.stages.physics.functions.hit import grip_part
-from prompt2craft.stages.physics.simulation import Simulation
+from prompt2craft.stages.physics.simulation import FailureLimits, Simulation
 from prompt2craft.stages.physics.stage import run_function_test
 
 SURFACE, INSERTED = ContactType.SURFACE, ContactType.INSERTED
@@ -80,11 +80,11 @@ def test_a_part_sliding_along_its_partner_separates() -> None:
     assert report.codes == ["physics.separated"]
     details = report.failures[0].details
     assert details["parts"] == ["Panel_1", "Base_1"]
-    assert details["relative_motion_mm"] > p2c.FailureLimits().slide_mm
+    assert details["relative_motion_mm"] > FailureLimits().slide_mm
     assert details["time_s"] <= 0.2  # caught while settling, long before it lands
     # with the relative-motion check switched off, only the landing is seen, later
     late = run_function_test(
-        "support", panel_against_a_side(), limits=p2c.FailureLimits(slide_mm=1e9)
+        "support", panel_against_a_side(), limits=FailureLimits(slide_mm=1e9)
     ).report
     assert late.codes == ["physics.ground_contact"]
     assert late.failures[0].details["time_s"] > details["time_s"]
@@ -100,7 +100,7 @@ def test_shared_conditions_are_checked_from_the_first_step() -> None:
             return Outcome(ok=True, measurements={"moved": sim.relative_motion_mm()})
 
     far = panel_against_a_side()
-    result = run_function_test(Watch(), far, limits=p2c.FailureLimits(slide_mm=-1.0))
+    result = run_function_test(Watch(), far, limits=FailureLimits(slide_mm=-1.0))
     assert result.report.codes == ["physics.separated"] and result.simulated_s == 0.002
 
 

@@ -16,7 +16,8 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from prompt2craft.errors import ConfigurationError, MeshError, Prompt2CraftError
-from prompt2craft.evaluation import SimilarityResult, load_mesh, metrics, nearest, shape_similarity
+from prompt2craft.evaluation import metrics, nearest
+from prompt2craft.evaluation.metrics import SimilarityResult, load_mesh, shape_similarity
 from prompt2craft.evaluation.nearest import Method, nearest_distances
 
 N = 10_000
@@ -385,14 +386,18 @@ def test_craft_similarity_samples_the_exterior_union(tmp_path: Path) -> None:
     """A craft against its own exported exterior (STL, mm) is near-identical; against the bare
     concatenation of its parts it is not (that would sample faces inside the craft)."""
     import prompt2craft as p2c
+    from prompt2craft.evaluation.metrics import craft_similarity
+    from prompt2craft.pipeline.export import export_assembly
+    from prompt2craft.stages.position.kernel import get_kernel
+    from prompt2craft.stages.position.placement import place
 
-    assembly = p2c.place(p2c.get_category("truck").template).assembly
+    assembly = place(p2c.get_category("truck").template).assembly
     assert assembly is not None
-    stl = p2c.export_assembly(assembly, tmp_path / "truck.stl")
-    same = p2c.craft_similarity(assembly, stl, n_points=5_000)
+    stl = export_assembly(assembly, tmp_path / "truck.stl")
+    same = craft_similarity(assembly, stl, n_points=5_000)
     assert same.fscore == 1.0 and same.chamfer < 0.05
     assert same.normalization == "longest_side_2"
-    kernel = p2c.get_kernel("manifold")
+    kernel = get_kernel("manifold")
     concatenated = trimesh.util.concatenate([kernel.part_mesh(part) for part in assembly])
     assert concatenated.area > kernel.exterior_mesh(assembly).area  # touching faces included
 

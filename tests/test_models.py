@@ -7,7 +7,6 @@ import json
 import pytest
 from pydantic import ValidationError
 
-import prompt2craft as p2c
 from prompt2craft.model.plan import (
     Connection,
     CraftPlan,
@@ -301,4 +300,4 @@ def test_json_schema_describes_the_format() -> None:
     } == set(connection)
     assert schema["$defs"]["ContactType"]["enum"] == ["Surface", "Inserted"]
     json.dumps(schema)  # serialisable
-    assert p2c.plan_json_schema() == schema
+    assert plan_json_schema() == schema

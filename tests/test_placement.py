@@ -10,7 +10,7 @@ import pytest
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.assembly import Assembly
-from prompt2craft.model.plan import CraftPlan
+from prompt2craft.model.plan import CraftPlan, Face
 from prompt2craft.stages.position.placement import PlacementSettings, place
 from prompt2craft.stages.position.stage import check_position
 
@@ -95,7 +95,7 @@ def test_half_hole_puts_the_part_against_its_floor() -> None:
     hammer = placed(template("hammer"))
     head, handle = hammer.part("Head_1"), hammer.part("Handle_1")
     hole = head.hole("Hole_1")
-    assert hole is not None and not hole.full and hole.entry_face is p2c.Face.BOTTOM
+    assert hole is not None and not hole.full and hole.entry_face is Face.BOTTOM
     assert hole.length_mm == 15 and hole.diameter_mm == 21
     assert handle.max_mm[2] == head.center_mm[2] == head.min_mm[2] + 15  # top end on the floor
     assert hole.center_mm[2] == head.min_mm[2] + 7.5

@@ -16,6 +16,7 @@ from prompt2craft.errors import (
     UnknownComponentError,
 )
 from prompt2craft.registry import Registry, origin_of, split_version
+from prompt2craft.stages.validation import ValidationContext
 
 
 @pytest.fixture
@@ -295,7 +296,7 @@ def test_notebook_style_validator_registration() -> None:
         assert "lab.at_most_twelve" in p2c.validators
         validator = p2c.validators.build("lab.at_most_twelve")
         hammer = p2c.get_category("hammer").template
-        context = p2c.ValidationContext(plan=hammer, scene=p2c.default_scene())
+        context = ValidationContext(plan=hammer, scene=p2c.default_scene())
         assert validator.check(context).ok
     finally:
         p2c.validators.unregister("lab.at_most_twelve.v1")

@@ -145,7 +145,9 @@ def test_render_error_is_a_library_error() -> None:
 _SIMULATE_THEN_RENDER = """
 import json, os, sys
 from pathlib import Path
-from prompt2craft import export_mjcf, get_category, place, run_function_test
+from prompt2craft import get_category, run_function_test
+from prompt2craft.stages.physics.mujoco_model import export_mjcf
+from prompt2craft.stages.position.placement import place
 from prompt2craft.stages.physics.render import render_png
 from prompt2craft.errors import RenderError
 

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import prompt2craft as p2c
+from prompt2craft.stages.physics.render import render_png
 
 WIDTH, HEIGHT = 320, 240
 MAX_BYTES = 60_000
@@ -31,7 +32,7 @@ def main() -> int:
             failed.append(name)
             continue
         path = HERE / f"{name}.png"
-        data = p2c.render_png(position.assembly, path, width=WIDTH, height=HEIGHT)
+        data = render_png(position.assembly, path, width=WIDTH, height=HEIGHT)
         note = "" if len(data) < MAX_BYTES else f"  (over {MAX_BYTES} bytes)"
         print(f"{path.relative_to(HERE.parent.parent)}: {len(data)} bytes{note}")
     return 1 if failed else 0

@@ -8,11 +8,14 @@ cuboid is its bounding box, a cylinder's axis runs along X, Y or Z. Holes are ax
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from prompt2craft.model.plan import ContactType, Face
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 Vec3 = tuple[float, float, float]
 AXES = "XYZ"
@@ -237,7 +240,7 @@ class Assembly(BaseModel):
             for part in self.parts
         ]
 
-    def to_pandas(self) -> Any:
+    def to_pandas(self) -> pd.DataFrame:
         """The parts as a ``pandas.DataFrame`` (pandas is imported only here)."""
         import pandas as pd  # a dependency, imported only here
 

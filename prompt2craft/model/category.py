@@ -19,6 +19,8 @@ if TYPE_CHECKING:
     from prompt2craft.model.scene import CuboidObject, CylinderObject, Scene
 from prompt2craft.registry import Registry
 
+# Registry[Category] once prompt2craft/cli/info.py types its rows (mypy reads them as
+# dict[str, object] when entry.obj is a Category)
 categories: Registry[Any] = Registry(
     "categories", builtin_modules=("prompt2craft.model.category",), versioned=False
 )
@@ -112,7 +114,9 @@ class AdaptedTemplate:
         )
 
 
-def dimension_distance(wanted: CuboidObject | CylinderObject, other: Any) -> float:
+def dimension_distance(
+    wanted: CuboidObject | CylinderObject, other: CuboidObject | CylinderObject
+) -> float:
     """How far ``other`` is from ``wanted`` in size and proportions (0 = the same dimensions).
 
     The sum over the compared dimensions of ``|ln(other / wanted)|``: for cuboids the three edge
@@ -126,7 +130,9 @@ def dimension_distance(wanted: CuboidObject | CylinderObject, other: Any) -> flo
     )
 
 
-def nearest_object(wanted: CuboidObject | CylinderObject, scene: Scene) -> Any:
+def nearest_object(
+    wanted: CuboidObject | CylinderObject, scene: Scene
+) -> CuboidObject | CylinderObject | None:
     """The scene object of ``wanted``'s shape with the smallest ``dimension_distance`` (the first
     in scene order on a tie), or None when the scene has no object of that shape."""
     best, best_distance = None, math.inf

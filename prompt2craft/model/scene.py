@@ -7,18 +7,21 @@ import math
 import numbers
 import re
 import tomllib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from functools import lru_cache
 from importlib import resources
 from itertools import accumulate
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from prompt2craft.errors import SceneError
 from prompt2craft.files import MiB, read_bounded
 from prompt2craft.model.plan import MAX_DIMENSION_MM, CylinderAxis
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 DEFAULT_SCENE_RESOURCE = "default_scene.toml"
 """The packaged default scene, ``prompt2craft/data/default_scene.toml``."""
@@ -57,7 +60,7 @@ def _check_dimension(value: float) -> float:
     return value
 
 
-def _number(value: Any, field: str) -> Any:
+def _number(value: object, field: str) -> object:
     """A size as given, refused unless it is a real number (``true`` is not 1 mm, "10" is not
     10 mm)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -66,7 +69,7 @@ def _number(value: Any, field: str) -> Any:
     return value
 
 
-def _numbers(value: Any) -> Any:
+def _numbers(value: object) -> object:
     if isinstance(value, list | tuple):
         return tuple(_number(d, f"size_mm[{i}]") for i, d in enumerate(value))
     return value
@@ -92,7 +95,9 @@ class CuboidObject(_SceneObjectBase):
         """The edge lengths, largest first (mm)."""
         return tuple(sorted(self.size_mm, reverse=True))
 
-    def extents(self, orientation: Any) -> tuple[float, float, float] | None:
+    def extents(
+        self, orientation: CylinderAxis | str | Sequence[float]
+    ) -> tuple[float, float, float] | None:
         """The (x, y, z) extents (mm) of this object placed with ``orientation``, or None if the
         orientation is not a permutation of its dimensions (within 1e-6 mm)."""
         if isinstance(orientation, CylinderAxis | str) or len(orientation) != 3:
@@ -126,7 +131,9 @@ class CylinderObject(_SceneObjectBase):
         """``(diameter, length)`` in mm."""
         return (self.diameter_mm, self.length_mm)
 
-    def extents(self, orientation: Any) -> tuple[float, float, float] | None:
+    def extents(
+        self, orientation: CylinderAxis | str | Sequence[float]
+    ) -> tuple[float, float, float] | None:
         """The (x, y, z) bounding-box extents (mm) with the axis along ``orientation``, or None if
         the orientation is not a cylinder axis."""
         if not isinstance(orientation, CylinderAxis):
@@ -162,7 +169,9 @@ class Scene(BaseModel):
 
     @field_validator("objects")
     @classmethod
-    def _unique_names(cls, objects: tuple[Any, ...]) -> tuple[Any, ...]:
+    def _unique_names(
+        cls, objects: tuple[CuboidObject | CylinderObject, ...]
+    ) -> tuple[CuboidObject | CylinderObject, ...]:
         seen: dict[str, str] = {}
         for obj in objects:
             key = object_key(obj.name)
@@ -227,7 +236,7 @@ class Scene(BaseModel):
                 )
         return records
 
-    def to_pandas(self) -> Any:
+    def to_pandas(self) -> pd.DataFrame:
         """The objects as a ``pandas.DataFrame`` (pandas is imported only here)."""
         import pandas as pd  # a dependency, imported only here
 

@@ -6,7 +6,7 @@ import dataclasses
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.reports import Failure, StageReport
@@ -14,11 +14,20 @@ from prompt2craft.model.scene import Scene
 from prompt2craft.model.verdict import Verdict
 
 if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
     from prompt2craft.model.category import Category
     from prompt2craft.model.exchange import LLMResponse
+    from prompt2craft.model.reports import Stage
+    from prompt2craft.stages.format.parse import Answer
+    from prompt2craft.stages.physics.functions.base import FunctionTest
     from prompt2craft.stages.physics.settings import PhysicsSettings
     from prompt2craft.stages.physics.simulation import FailureLimits
+    from prompt2craft.stages.physics.stage import TestSpec
+    from prompt2craft.stages.position.kernel import KernelSpec
     from prompt2craft.stages.position.placement import PlacementSettings
+
+    S = TypeVar("S", bound=DataclassInstance)
 
 
 @dataclass(frozen=True)
@@ -42,12 +51,12 @@ class Judge:
 
     scene: Scene
     validators: tuple[Any, ...]
-    function_test: Any = None
+    function_test: dict[str, Any] | FunctionTest | None = None
     function_test_name: str | None = None
     physics: PhysicsSettings | None = None
     limits: FailureLimits | None = None
     placement: PlacementSettings | None = None
-    kernel: Any = "manifold"
+    kernel: KernelSpec = "manifold"
     _format: tuple[Any, ...] = field(default=(), repr=False)
     _position: tuple[Any, ...] = field(default=(), repr=False)
 
@@ -65,13 +74,13 @@ class Judge:
         *,
         category: Category | str | None = None,
         function: str | None = None,
-        function_test: Any = None,
+        function_test: TestSpec | None = None,
         scene: Scene | str | os.PathLike[str] | None = None,
         validators: Any = None,
         physics: PhysicsSettings | dict[str, Any] | None = None,
         limits: FailureLimits | dict[str, Any] | None = None,
         placement: PlacementSettings | dict[str, Any] | None = None,
-        kernel: Any = "manifold",
+        kernel: KernelSpec = "manifold",
     ) -> Judge:
         """Build the stages' components (see ``judge`` for the arguments)."""
         from prompt2craft.stages.physics.settings import PhysicsSettings
@@ -92,7 +101,7 @@ class Judge:
             kernel=kernel,
         )
 
-    def __call__(self, answer: Any, *, seed: int = 0) -> Verdict:
+    def __call__(self, answer: Answer, *, seed: int = 0) -> Verdict:
         """Judge one answer: a raw LLM answer (text or bytes), parsed JSON or a ``CraftPlan``.
 
         Stops at the first failing stage. Never raises on the answer's content: every problem
@@ -177,7 +186,9 @@ class Judge:
         report = StageReport(stage="llm", failures=(failure,))
         return self._verdict([report], failed="llm")
 
-    def _verdict(self, reports: list[StageReport], *, failed: Any = None, **values: Any) -> Verdict:
+    def _verdict(
+        self, reports: list[StageReport], *, failed: Stage | None = None, **values: Any
+    ) -> Verdict:
         return Verdict(
             reports=tuple(reports),
             function_test=self.function_test_name,
@@ -199,8 +210,8 @@ class Judge:
 
 
 def resolve_function_test(
-    spec: Any, *, function: str | None = None, category: Category | str | None = None
-) -> tuple[Any, str | None]:
+    spec: TestSpec | None, *, function: str | None = None, category: Category | str | None = None
+) -> tuple[dict[str, Any] | FunctionTest | None, str | None]:
     """The function test to run, as a spec or live object, and its registered name.
 
     ``spec`` wins; else the test registered under ``function``; else the category's function;
@@ -246,7 +257,7 @@ def resolve_scene(scene: Scene | str | os.PathLike[str] | None) -> Scene:
     )
 
 
-def settings_of(kind: type, value: Any, what: str) -> Any:
+def settings_of(kind: type[S], value: S | dict[str, Any] | None, what: str) -> S | None:
     """A settings dataclass from itself, a dict of its fields, or None (the defaults)."""
     if value is None or isinstance(value, kind):
         return value
@@ -268,17 +279,17 @@ def settings_of(kind: type, value: Any, what: str) -> Any:
 
 
 def judge(
-    answer: Any,
+    answer: Answer,
     *,
     category: Category | str | None = None,
     function: str | None = None,
-    function_test: Any = None,
+    function_test: TestSpec | None = None,
     scene: Scene | str | os.PathLike[str] | None = None,
     validators: Any = None,
     physics: PhysicsSettings | dict[str, Any] | None = None,
     limits: FailureLimits | dict[str, Any] | None = None,
     placement: PlacementSettings | dict[str, Any] | None = None,
-    kernel: Any = "manifold",
+    kernel: KernelSpec = "manifold",
     seed: int = 0,
 ) -> Verdict:
     """Run format → position → physics on one answer; stop at the first failing stage.

@@ -15,7 +15,7 @@ from prompt2craft.model.scene import Scene
 from prompt2craft.registry import Component, Registry
 
 
-def _check_validator(name: str, obj: Any) -> None:
+def _check_validator(name: str, obj: object) -> None:
     if not isinstance(obj, type):
         raise RegistryError(
             f"register the validator's class, not an instance: {name!r} is a "
@@ -30,7 +30,7 @@ def _check_validator(name: str, obj: Any) -> None:
         )
 
 
-validators: Registry[Any] = Registry(
+validators: Registry[type[Validator]] = Registry(
     "validators",
     builtin_modules=(
         "prompt2craft.stages.format.checks",
@@ -128,7 +128,7 @@ def build_validators(
     return built
 
 
-def validator_name(validator: Any) -> str:
+def validator_name(validator: object) -> str:
     """The registered name a validator was built from, else its class name."""
     spec = getattr(validator, "_p2c_spec", None)
     return spec["type"] if isinstance(spec, dict) else type(validator).__name__

@@ -36,6 +36,9 @@ __all__ = [
     "parse_plan",
 ]
 
+Answer = str | bytes | list[Any] | dict[str, Any] | CraftPlan
+"""What the format stage reads: an LLM's raw answer (text or bytes), parsed JSON, or a plan."""
+
 FORMAT_CODES: dict[str, str] = {
     # the answer as a whole (extract.py)
     "format.too_large": "the answer is longer than ParseLimits.max_bytes",
@@ -124,7 +127,7 @@ class PlanResult(BaseModel):
 
 
 def parse_plan(
-    answer: str | bytes | list[Any] | dict[str, Any] | CraftPlan,
+    answer: Answer,
     scene: Scene | None = None,
     *,
     limits: ParseLimits = DEFAULT_LIMITS,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from enum import Enum
 from functools import cache
 from typing import Any
 
@@ -49,7 +50,7 @@ _CHILD_MODELS: dict[tuple[type[BaseModel], str], type[BaseModel]] = {
 }
 
 
-def _one_of(enum: type[Any]) -> str:
+def _one_of(enum: type[Enum]) -> str:
     return "one of " + ", ".join(allowed_values(enum))
 
 

@@ -16,7 +16,7 @@ A ``customize`` hook's own exceptions propagate unchanged.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -89,7 +89,7 @@ class SpecParts:
         """A craft length (mm) in simulation metres."""
         return self.settings.to_m(mm)
 
-    def to_m_point(self, point_mm: Sequence[float]) -> list[float]:
+    def to_m_point(self, point_mm: Iterable[float]) -> list[float]:
         """A craft point (mm, world frame) in simulation metres (world frame)."""
         return [self.settings.to_m(float(v)) for v in point_mm]
 

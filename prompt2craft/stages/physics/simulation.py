@@ -29,7 +29,7 @@ longer than that. A shared failure ends the run (``_Stop``); the physics stage
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -39,6 +39,7 @@ from prompt2craft.model.reports import Failure
 
 if TYPE_CHECKING:
     import mujoco
+    from numpy.typing import ArrayLike
 
     from prompt2craft.stages.physics.mujoco_model import CraftModel
 
@@ -212,7 +213,7 @@ class Simulation:
         rotations = self.data.xmat[bodies].reshape(-1, 3, 3)
         return self.data.xpos[bodies] + np.einsum("nij,nj->ni", rotations, offsets)
 
-    def part_point(self, part: str, local_mm: Any) -> np.ndarray:
+    def part_point(self, part: str, local_mm: Iterable[float]) -> np.ndarray:
         """World position (m) of a point given relative to ``part``'s centre at the start
         (craft frame, mm), as the part moves; e.g. ``(0, 0, ez / 2)`` is its top face centre."""
         return self.part_point_m(part, np.array([self.craft.to_m(v) for v in local_mm]))
@@ -237,7 +238,7 @@ class Simulation:
 
     # ------------------------------------------------------------------ acting
 
-    def apply_force(self, part: str, force_n: Any, point_m: Any | None = None) -> None:
+    def apply_force(self, part: str, force_n: ArrayLike, point_m: ArrayLike | None = None) -> None:
         """Add a world-frame force (N) on the body of ``part`` at ``point_m`` (default: its
         centre of mass) for the next step only (call it before every step to keep pushing; see
         ``hold_force`` for a cheaper constant push)."""
@@ -256,7 +257,9 @@ class Simulation:
         )
         self._pushed = True
 
-    def hold_force(self, part: str, force_n: Any, local_mm: Any | None = None) -> None:
+    def hold_force(
+        self, part: str, force_n: ArrayLike, local_mm: Iterable[float] | None = None
+    ) -> None:
         """Push the body of ``part`` with a constant world-frame force (N) from now on, at a
         point fixed to the part (``local_mm`` from its centre at the start, craft mm; default:
         its body's centre of mass). The point follows the part; it is re-aimed every

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     from prompt2craft.stages.physics.settings import PhysicsSettings
 
 
-TestSpec = Any
+TestSpec = str | dict[str, Any] | FunctionTest
 """A function test as a caller names it: a registered name (``"rolling"``, ``"rolling.v1"``), a
 spec ``{"type": name, **options}`` or a ``FunctionTest`` object."""
 

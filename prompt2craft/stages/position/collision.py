@@ -39,6 +39,7 @@ from typing import Any, ClassVar
 from prompt2craft.errors import internal_errors
 from prompt2craft.model.assembly import AXES, Assembly, PosedPart
 from prompt2craft.model.reports import Failure, StageReport
+from prompt2craft.stages.position.kernel import KernelSpec
 from prompt2craft.stages.position.shapes import (
     AXIS_WORDS,
     PartShape,
@@ -270,7 +271,7 @@ def candidate_pairs(parts: Sequence[PosedPart], tolerance_mm: float) -> list[tup
 
 
 def check_assembly(
-    assembly: Assembly, tolerance_mm: float, kernel: Any = "manifold"
+    assembly: Assembly, tolerance_mm: float, kernel: KernelSpec = "manifold"
 ) -> StageReport:
     """The collision report of an assembly (what ``CollisionCheck.check`` returns).
 

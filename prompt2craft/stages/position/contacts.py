@@ -16,6 +16,7 @@ from prompt2craft.errors import internal_errors
 from prompt2craft.model.assembly import AXES, Assembly, AssemblyConnection, HoleCut, PosedPart
 from prompt2craft.model.plan import ContactType
 from prompt2craft.model.reports import Failure, StageReport
+from prompt2craft.stages.position.kernel import KernelSpec
 from prompt2craft.stages.position.shapes import (
     AXIS_WORDS,
     PartShape,
@@ -94,7 +95,7 @@ class ContactsCheck(Validator):
 
 
 def check_contacts(
-    assembly: Assembly, tolerance_mm: float, kernel: Any = "manifold"
+    assembly: Assembly, tolerance_mm: float, kernel: KernelSpec = "manifold"
 ) -> StageReport:
     """The contacts report of an assembly (what ``ContactsCheck.check`` returns).
 

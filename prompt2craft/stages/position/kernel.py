@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 if TYPE_CHECKING:
@@ -10,7 +11,7 @@ if TYPE_CHECKING:
     from prompt2craft.model.assembly import Assembly, PosedPart
 from prompt2craft.registry import Registry
 
-geometry_kernels: Registry[Any] = Registry(
+geometry_kernels: Registry[Callable[..., GeometryKernel]] = Registry(
     "geometry_kernels", builtin_modules=("prompt2craft.stages.position.manifold_kernel",)
 )
 """Geometry kernels: factories of objects with ``part_mesh``, ``exterior_mesh``, …"""
@@ -38,12 +39,17 @@ class GeometryKernel(Protocol):
         ...
 
 
+KernelSpec = str | dict[str, Any] | GeometryKernel
+"""A kernel as a caller names it: a registered name (``"manifold"``), a spec
+``{"type": name, **options}``, or a kernel object."""
+
+
 # Optional: ``part_arrays(part) -> (vertices (n, 3) mm, faces (m, 3))``, the part's mesh as plain
 # arrays. The position validators use it when a kernel has it, so validation never has to import
 # trimesh (see ``ManifoldKernel.part_arrays``).
 
 
-def get_kernel(spec: Any = "manifold", **options: Any) -> GeometryKernel:
+def get_kernel(spec: KernelSpec = "manifold", **options: Any) -> GeometryKernel:
     """A kernel from a registered name (``"manifold"``), a spec dict or a live object."""
 
     return geometry_kernels.build(spec, **options)  # type: ignore[no-any-return]

@@ -25,6 +25,9 @@ from prompt2craft.model.assembly import Assembly, PosedPart
 
 if TYPE_CHECKING:
     import coal
+    from numpy.typing import ArrayLike
+
+    from prompt2craft.stages.position.kernel import GeometryKernel, KernelSpec
 
 AXIS_WORDS = ("X (FRONT/BACK)", "Y (LEFT/RIGHT)", "Z (TOP/BOTTOM)")
 """Each world axis with the face words of its two directions, for messages."""
@@ -117,7 +120,7 @@ def primitive(part: PosedPart) -> tuple[coal.ShapeBase, coal.Transform3s]:
     return shape, coal.Transform3s(np.array(_TO_AXIS[part.axis]), translation)
 
 
-def mesh_model(vertices: Any, faces: Any) -> coal.BVHModelOBBRSS:
+def mesh_model(vertices: ArrayLike, faces: ArrayLike) -> coal.BVHModelOBBRSS:
     """A coal BVH model of a triangle mesh (vertices in mm, world frame)."""
     import coal
     import numpy as np
@@ -141,14 +144,14 @@ class PartShapes:
             only when a holed part is first needed.
     """
 
-    def __init__(self, assembly: Assembly, kernel: Any = "manifold") -> None:
+    def __init__(self, assembly: Assembly, kernel: KernelSpec = "manifold") -> None:
         self.assembly = assembly
         self._kernel_spec = kernel
-        self._kernel: Any = None
+        self._kernel: GeometryKernel | None = None
         self._shapes: dict[int, PartShape] = {}
 
     @property
-    def kernel(self) -> Any:
+    def kernel(self) -> GeometryKernel:
         """The geometry kernel (resolved on first use)."""
         if self._kernel is None:
             from prompt2craft.stages.position.kernel import get_kernel
@@ -207,7 +210,7 @@ class PartShapes:
         return volume
 
 
-def kernel_label(kernel: Any) -> str:
+def kernel_label(kernel: object) -> str:
     """A kernel's name for messages: its registered spec's type, else its ``name``."""
     from prompt2craft.registry import SPEC_ATTRIBUTE
 
@@ -216,7 +219,7 @@ def kernel_label(kernel: Any) -> str:
     return repr(name or getattr(kernel, "name", None) or type(kernel).__name__)
 
 
-def kernel_library(kernel: Any) -> str | None:
+def kernel_library(kernel: object) -> str | None:
     """The distribution a kernel's geometry comes from (for the version in an error): its
     ``library`` attribute, ``manifold3d`` for the manifold kernel and its subclasses, else
     the distribution that holds its class's module (None when unknown)."""
@@ -233,7 +236,7 @@ def kernel_library(kernel: Any) -> str | None:
     return found[0] if found else None
 
 
-def part_arrays(kernel: Any, part: PosedPart) -> tuple[Any, Any]:
+def part_arrays(kernel: GeometryKernel, part: PosedPart) -> tuple[Any, Any]:
     """A holed part's ``(vertices, faces)``: the kernel's ``part_arrays`` when it has one (no
     trimesh import), else from its ``part_mesh``."""
     arrays = getattr(kernel, "part_arrays", None)
@@ -282,7 +285,7 @@ def _inside_primitive(
     return math.hypot(offset[first], offset[second]) <= extents[first] / 2 - margin_mm
 
 
-def tolerance_option(value: Any, validator: str) -> float:
+def tolerance_option(value: object, validator: str) -> float:
     """The ``tolerance_mm`` option of a validator (mm), checked.
 
     Raises:

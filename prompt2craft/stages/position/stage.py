@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
 
 from pydantic import BaseModel, ConfigDict
 
@@ -12,9 +11,11 @@ from prompt2craft.model.assembly import Assembly
 from prompt2craft.model.plan import CraftPlan
 from prompt2craft.model.reports import Failure, StageReport
 from prompt2craft.model.scene import Scene, default_scene
+from prompt2craft.stages.position.kernel import KernelSpec
 from prompt2craft.stages.position.placement import PlacementSettings, place
 from prompt2craft.stages.validation import (
     ValidationContext,
+    ValidatorSpec,
     build_validators,
     run_validators,
     validator_name,
@@ -65,8 +66,8 @@ def check_position(
     scene: Scene | None = None,
     *,
     settings: PlacementSettings | None = None,
-    validators: Sequence[Any] | None = None,
-    kernel: Any = "manifold",
+    validators: Sequence[ValidatorSpec] | None = None,
+    kernel: KernelSpec = "manifold",
 ) -> PositionResult:
     """Place a format-valid plan and run the position validators on the assembly.
 

@@ -31,17 +31,18 @@ if TYPE_CHECKING:
     import mujoco
     import numpy as np
 
+    from prompt2craft.stages.physics.mujoco_model import SpecParts
     from prompt2craft.stages.physics.simulation import Simulation
 from prompt2craft.registry import Registry
 
 
-def _check_function_test(name: str, obj: Any) -> Any:
+def _check_function_test(name: str, obj: object) -> type[FunctionTest]:
     """A ``FunctionTest`` subclass is stored as it is; a plain function ``fn(sim, rng, **options)``
     is wrapped as a ``FunctionTest`` class (see ``prompt2craft.stages.physics.functions.base``)."""
     return as_test_factory(name, obj)
 
 
-function_tests: Registry[Any] = Registry(
+function_tests: Registry[type[FunctionTest]] = Registry(
     "function_tests",
     builtin_modules=(
         "prompt2craft.stages.physics.functions.hit",
@@ -86,7 +87,7 @@ class Outcome(BaseModel):
 
     @field_validator("ok", mode="before")
     @classmethod
-    def _numpy_bool(cls, value: Any) -> Any:
+    def _numpy_bool(cls, value: object) -> object:
         """A numpy bool (what ``moved < 0.005`` gives on numpy numbers) as a Python bool:
         pydantic would read it through ``__index__``, which numpy deprecates."""
         kind = type(value)
@@ -124,7 +125,7 @@ class FunctionTest(Component):
         """What this test checks, for the LLM; override when it depends on the options."""
         return type(self).description
 
-    def customize(self, spec: mujoco.MjSpec, parts: Any) -> None:
+    def customize(self, spec: mujoco.MjSpec, parts: SpecParts) -> None:
         """Add to the model before it is compiled (default: nothing)."""
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
@@ -200,7 +201,7 @@ class FunctionStyleTest(FunctionTest):
         )
 
 
-def as_test_factory(name: str, obj: Any) -> type[FunctionTest]:
+def as_test_factory(name: str, obj: object) -> type[FunctionTest]:
     """The factory ``function_tests`` stores for ``obj`` registered under ``name``.
 
     Args:
@@ -276,7 +277,7 @@ def _wrap_function(name: str, function: Callable[..., Any]) -> type[FunctionTest
 
 
 def _remake(
-    name: str, function: Callable[..., Any], options: dict[str, Any], spec: Any
+    name: str, function: Callable[..., Any], options: dict[str, Any], spec: object
 ) -> FunctionTest:
     test = _wrap_function(name, function)(**options)
     if isinstance(spec, dict):

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from prompt2craft.model.assembly import HoleCut, PosedPart, Vec3
+from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart, Vec3
 from prompt2craft.model.plan import Face
 from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
 from prompt2craft.stages.physics.simulation import Simulation
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from prompt2craft.stages.physics.mujoco_model import SpecParts
 
 
 class HitTest(FunctionTest):
@@ -74,7 +79,7 @@ class HitTest(FunctionTest):
 
     # ------------------------------------------------------------------ setup
 
-    def customize(self, spec: Any, parts: Any) -> None:
+    def customize(self, spec: mujoco.MjSpec, parts: SpecParts) -> None:
         import mujoco
 
         from prompt2craft.stages.physics.decompose import convex_pieces
@@ -260,7 +265,7 @@ class HitTest(FunctionTest):
         return None
 
 
-def grip_part(assembly: Any, hit_parts: list[str]) -> str:
+def grip_part(assembly: Assembly, hit_parts: list[str]) -> str:
     """Where the craft is held in the hit test: the part farthest from the hit parts along the
     connections (hops), then the farthest from them in space (centre to centre), then the first
     in the plan; with one part, the hit part itself."""
@@ -324,7 +329,7 @@ def _box(hole: HoleCut) -> tuple[Vec3, Vec3]:
     return (x - ex / 2, y - ey / 2, z - ez / 2), (x + ex / 2, y + ey / 2, z + ez / 2)
 
 
-def _distance(x: float, y: float, low: Any, high: Any) -> float:
+def _distance(x: float, y: float, low: Vec3, high: Vec3) -> float:
     """Distance (mm) from (x, y) to a footprint rectangle; 0 inside it."""
     dx = max(low[0] - x, 0.0, x - high[0])
     dy = max(low[1] - y, 0.0, y - high[1])

@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +20,11 @@ from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart, Vec3
 from prompt2craft.model.plan import Face
 from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
 from prompt2craft.stages.physics.simulation import Simulation
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from prompt2craft.stages.physics.mujoco_model import SpecParts
 
 # The strike directions tried, in order of preference on a tie: +X, -X, +Y, -Y, +Z, -Z.
 _DIRECTIONS = ((0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1))
@@ -100,7 +105,7 @@ class HitSwingTest(FunctionTest):
 
     # ------------------------------------------------------------------ setup
 
-    def customize(self, spec: Any, parts: Any) -> None:
+    def customize(self, spec: mujoco.MjSpec, parts: SpecParts) -> None:
         import mujoco
 
         from prompt2craft.stages.physics.decompose import convex_pieces
