@@ -178,4 +178,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from timing import run_recorded  # here: tests import this file for trimesh_glb_bytes
+
+    raise SystemExit(run_recorded(main))

@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from timing import run_recorded
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))  # the loopback server of the test suite
 
@@ -126,4 +128,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)

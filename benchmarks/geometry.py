@@ -26,11 +26,10 @@ import argparse
 import importlib
 import json
 import statistics
-import sys
 from collections.abc import Callable
 from typing import Any
 
-from timing import median_ms
+from timing import median_ms, run_recorded
 
 import prompt2craft as p2c
 from prompt2craft.model.assembly import Assembly, PosedPart
@@ -311,4 +310,4 @@ def _holed(part: PosedPart) -> bool:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_recorded(main))

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+from timing import run_recorded
+
 TARGET_S = 0.5
 """Target median wall time of ``python -c "import prompt2craft"`` (interpreter start included)."""
 
@@ -48,4 +50,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_recorded(main))

@@ -26,8 +26,9 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
+from timing import run_recorded
 
-from prompt2craft.evaluation import shape_similarity
+from prompt2craft.evaluation.metrics import shape_similarity
 
 
 def assembly() -> trimesh.Trimesh:
@@ -114,4 +115,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)

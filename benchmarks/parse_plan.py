@@ -19,7 +19,7 @@ import argparse
 import json
 from collections.abc import Callable
 
-from timing import median_ms
+from timing import median_ms, run_recorded
 
 import prompt2craft as p2c
 from prompt2craft.model.plan import CraftPlan
@@ -110,4 +110,4 @@ def hostile_inputs(repeat: int) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)

@@ -39,16 +39,19 @@ import statistics
 import time
 from collections.abc import Iterator
 
+from timing import run_recorded
+
 import prompt2craft as p2c
 from prompt2craft.stages.physics.mujoco_model import build_model
 from prompt2craft.stages.physics.simulation import Simulation
 from prompt2craft.stages.physics.stage import run_function_test
+from prompt2craft.stages.position.placement import place
 
 
 def _craft_and_data(category: str) -> tuple[object, object]:
     """The function test's own compiled model and data, in the state a real run starts from."""
     test = p2c.function_tests.build(p2c.get_category(category).function)
-    assembly = p2c.place(p2c.get_category(category).template).assembly
+    assembly = place(p2c.get_category(category).template).assembly
     craft = build_model(assembly, customize=test.customize)
     data = craft.make_data()
     Simulation(craft, data)  # same initial state as a real run
@@ -135,7 +138,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    warm = p2c.place(p2c.get_category("hammer").template).assembly
+    warm = place(p2c.get_category("hammer").template).assembly
     run_function_test("hit", warm)  # imports and first compile outside the timings
     print(f"median of {args.repeat} runs; times in seconds")
     print(
@@ -146,7 +149,7 @@ def main() -> None:
     worst = 0.0
     for name in p2c.categories.names():
         category = p2c.get_category(name)
-        assembly = p2c.place(category.template).assembly
+        assembly = place(category.template).assembly
         free = len(assembly.groups(fixed_only=True)) > 1
         with recorded_inputs() as inputs:
             run_function_test(category.function, assembly)
@@ -186,7 +189,7 @@ def v2_runs(repeat: int) -> None:
     slowest = 0.0
     for name in p2c.categories.names():
         category = p2c.get_category(name)
-        assembly = p2c.place(category.template).assembly
+        assembly = place(category.template).assembly
         test = f"{category.function}.v2"
         results = [run_function_test(test, assembly) for _ in range(repeat)]
         run = statistics.median(result.wall_s for result in results)
@@ -201,4 +204,4 @@ def v2_runs(repeat: int) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)

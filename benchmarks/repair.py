@@ -21,6 +21,8 @@ import statistics
 import time
 from typing import Any
 
+from timing import run_recorded
+
 import prompt2craft as p2c
 
 OTHER = {"TOP": "BOTTOM", "BOTTOM": "TOP", "LEFT": "RIGHT", "RIGHT": "LEFT", "FRONT": "BACK",
@@ -132,4 +134,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)

@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from timing import run_recorded
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
@@ -122,4 +124,4 @@ def _request():  # type: ignore[no-untyped-def]
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)

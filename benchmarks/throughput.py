@@ -27,9 +27,11 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from timing import run_recorded
+
 import prompt2craft as p2c
-from prompt2craft.evaluation.sweep import _judge_job, warm_up
-from prompt2craft.llm.offline import TemplatePlanner
+from prompt2craft.evaluation.executors import _judge_job, warm_up
+from prompt2craft.llm.offline.planner import TemplatePlanner
 
 Job = tuple[Any, str, int]
 
@@ -123,4 +125,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_recorded(main)
