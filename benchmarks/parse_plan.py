@@ -4,11 +4,11 @@ Baseline, measured in the same run: ``json.loads`` + ``CraftPlan.model_validate`
 JSON (schema validation only, no extraction, no cross-part checks). Prints median milliseconds
 and the ratio ours / baseline.
 
-Also the refusals of hostile inputs (issue 9; ``tests/test_hardening.py`` checks that they are
-refused before the parsers or the image decoder see them, not how fast): scenes nested 2,000
-deep or with an 80 KB dotted TOML key (tomllib alone took 22 s and 6 GB on the key), refused by
-the scan in ``parse_scene``, target < 10 ms; PNG headers of extreme aspect ratios, refused from
-the header by ``encode_image``, target < 1 ms.
+Also the refusals of hostile inputs (issue 9; ``tests/hardening/test_hardening.py`` checks that
+they are refused before the parsers or the image decoder see them, not how fast): scenes nested
+2,000 deep or with an 80 KB dotted TOML key (tomllib alone took 22 s and 6 GB on the key),
+refused by the scan in ``parse_scene``, target < 10 ms; PNG headers of extreme aspect ratios,
+refused from the header by ``encode_image``, target < 1 ms.
 
 Run: python benchmarks/parse_plan.py [--repeat N]
 """

@@ -25,8 +25,8 @@ pair that cleared it last time) and finds the touching pairs with numpy; the res
 once in ``Simulation.__post_init__``. Verdicts and measurements are unchanged.
 
 Then the stricter v2 tests (``hit.v2``, ``support.v2``, ``rolling.v2``) on each template: the
-median wall time of a run (model building included), target < 1 s (``tests/test_judges_v2.py``
-bounds their simulated time and steps instead).
+median wall time of a run (model building included), target < 1 s
+(``tests/stages/physics/test_judges_v2.py`` bounds their simulated time and steps instead).
 
 Run: python benchmarks/physics.py [--repeat N]
 """

@@ -1,6 +1,6 @@
 """The exception hierarchy: every error prompt2craft raises derives from ``Prompt2CraftError``.
 
-Every public exception class is defined here (``tests/test_facade.py`` checks it); another
+Every public exception class is defined here (``tests/package/test_facade.py`` checks it); another
 module may define only a private control-flow exception (``_Stop``) that its stage catches.
 """
 

@@ -1,4 +1,5 @@
-"""The extension points: one generic ``Registry`` and its instances (backends, validators, …).
+"""The extension-point machinery: the generic ``Registry``, specs and ``to_config`` (each registry
+instance lives with its protocol: ``llm.base``, ``stages.validation``, …).
 
 Names are lowercase and versioned (``rolling.v1``); ``get("rolling")`` returns the latest version
 (``-`` is read as ``_``, so ``feedback-presim`` finds ``feedback_presim.v1``). Entries are

@@ -114,7 +114,7 @@ def close_matches(
     that, the ``RANKED_CANDIDATES`` choices sharing the most bigrams are scored (see
     ``_ChoiceIndex.matches``). The keyed choices are kept for the next call with the same
     choices and key. 200 unknown names against 10,000 objects took ~18 s with difflib alone;
-    ``tests/test_scale.py`` and ``benchmarks/geometry.py`` time it now.
+    ``tests/hardening/test_scale.py`` and ``benchmarks/geometry.py`` time it now.
     """
     choices = tuple(choices)
     if len(choices) <= SMALL_CHOICES:

@@ -12,7 +12,7 @@ Every pair of parts is decided, in assembly order:
    then the exact overlap test on the three axes), so only the pairs whose boxes really overlap
    reach Python: 200 parts take about a millisecond instead of 20,000 Python-level pair tests.
    It keeps exactly the pairs of the all-pairs test (same arithmetic, same order;
-   ``tests/test_scale.py`` compares them).
+   ``tests/hardening/test_scale.py`` compares them).
 2. The two solid primitives (holes ignored) by ``coal.collide`` with a security margin of
    ``-tolerance``: touching pairs are never collisions, penetration is reported with coal's depth
    and normal. Holes only remove material, so a clean primitive pair is a clean pair.

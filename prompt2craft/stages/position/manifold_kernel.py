@@ -125,7 +125,7 @@ def cylinder_segments_keyword() -> str:
     """The keyword of ``Manifold.cylinder`` that sets its number of sides, read once from the
     installed manifold3d's signature: ``circular_segments`` up to 3.x, ``quality`` from 4.0 (an
     int there means the same polygon: same sides, same phase; measured in
-    ``tests/test_geometry_kernel.py``).
+    ``tests/stages/position/test_geometry_kernel.py``).
 
     Raises:
         InternalError: the installed manifold3d takes neither (a version we do not support).

@@ -6,6 +6,7 @@ import csv
 from pathlib import Path
 
 import pytest
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft.evaluation.dataset import load_dataset
@@ -15,7 +16,7 @@ from prompt2craft.pipeline.export import export_assembly
 
 pytest.importorskip("pandas")
 
-IMAGES = Path(__file__).resolve().parents[1] / "examples" / "images"
+IMAGES = REPO / "examples" / "images"
 CATEGORIES = ("table", "truck")
 POINTS = 5_000
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 import re
-from pathlib import Path
 from typing import Any
 
 import pytest
+from paths import REPO
 
 from prompt2craft.errors import ConfigurationError, UnknownComponentError
 from prompt2craft.model.category import categories
@@ -17,7 +17,7 @@ from prompt2craft.model.scene import Scene
 from prompt2craft.stages.format.limits import DEFAULT_LIMITS, ParseLimits
 from prompt2craft.stages.format.parse import FORMAT_CODES, PlanResult, parse_plan
 
-CORPUS = Path(__file__).parent / "corpus" / "format"
+CORPUS = REPO / "tests" / "corpus" / "format"
 EXPECTED: dict[str, list[str]] = json.loads((CORPUS / "expected.json").read_text("utf-8"))
 
 
@@ -519,7 +519,7 @@ def test_programmer_errors_raise() -> None:
 
 
 def test_format_codes_include_every_code_the_models_raise() -> None:
-    models = Path(__file__).parents[1] / "prompt2craft" / "model" / "plan.py"
+    models = REPO / "prompt2craft" / "model" / "plan.py"
     raised = set(re.findall(r'"(format\.[a-z_]+)"', models.read_text("utf-8")))
     assert raised and raised <= set(FORMAT_CODES)
     assert all(code.startswith("format.") and meaning for code, meaning in FORMAT_CODES.items())

@@ -13,11 +13,11 @@ import zlib
 from pathlib import Path
 
 import pytest
+from paths import REPO
 
 from prompt2craft.cli import main
 from prompt2craft.model.category import categories
 
-REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples" / "responses"
 VALID_ANSWER = EXAMPLES / "hammer.md"
 BROKEN_ANSWER = EXAMPLES / "hammer_broken.md"

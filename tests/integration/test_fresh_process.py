@@ -10,8 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[1]
+from paths import REPO
 
 # Forty threads ask for mujoco 10 ms apart while the first one is still importing it (~0.2 s):
 # before the fix, threads that came during the import got the partially initialised module

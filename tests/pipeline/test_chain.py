@@ -16,9 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_evaluation_sweep import IMAGES, make_manifest
-from test_pipeline import broken_format, template
-from test_repair import COUNTED
+from plans import COUNTED, broken_format, template
+from sweeps import IMAGES, make_manifest
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from paths import REPO
 
 HEAVY_MODULES = ("litellm", "mujoco", "coal", "manifold3d", "trimesh", "PIL", "scipy")
 """Imported only inside the stage or backend that needs them (litellm alone takes seconds)."""
@@ -49,8 +50,7 @@ def test_readme_python_example_runs(monkeypatch: pytest.MonkeyPatch, tmp_path: P
     """The README's Python block runs as written, from any folder."""
     import re
 
-    repo = Path(__file__).resolve().parents[1]
-    readme = (repo / "README.md").read_text(encoding="utf-8")
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
     block = re.search(r"```python\n(.*?)```", readme, re.DOTALL)
     assert block, "README.md has no python block"
     monkeypatch.chdir(tmp_path)

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import pytest
 from loopback_llm import LoopbackLLM, Reply, loopback_server_fixture
 from parts import box, position_context
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft.llm.base import LLMBackend
@@ -84,7 +84,7 @@ def test_llm_backend_answers_a_request(
     assert response.finish_reason in ("stop", "length", "content_filter", "error", "other")
 
 
-FAILURE_DOCS = (Path(__file__).resolve().parent.parent / "docs" / "failure-codes.md").read_text()
+FAILURE_DOCS = (REPO / "docs" / "failure-codes.md").read_text()
 
 
 def _template_context(category: str) -> ValidationContext:

@@ -251,7 +251,7 @@ def test_no_assembly_is_a_warning_not_an_error() -> None:
 
 def test_unusable_geometry_is_an_internal_error() -> None:
     """No plan gives a NaN centre: the pair is not skipped with a warning (a pass), it is
-    prompt2craft's error (tests/test_internal_errors.py has the rest)."""
+    prompt2craft's error (tests/hardening/test_internal_errors.py has the rest)."""
     context = ValidationContext(
         plan=get_category("hammer").template,
         scene=default_scene(),

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 from loopback_llm import LoopbackLLM, Reply, loopback_llm_fixture, loopback_server_fixture
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft.cli import main
@@ -19,8 +20,8 @@ from prompt2craft.cli import main
 __all__ = ["loopback_llm_fixture", "loopback_server_fixture"]  # the fixtures, used by name
 
 CANARY = "sk-canary-PIPELINE-7f3a9c"
-IMAGE = Path(__file__).resolve().parents[1] / "examples" / "images" / "bus.png"
-BROKEN = Path(__file__).resolve().parents[1] / "examples" / "responses" / "hammer_broken.md"
+IMAGE = REPO / "examples" / "images" / "bus.png"
+BROKEN = REPO / "examples" / "responses" / "hammer_broken.md"
 
 
 @pytest.fixture(autouse=True)

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from paths import REPO
 
 from prompt2craft.errors import ConfigurationError, UnknownComponentError
 from prompt2craft.model.category import get_category
@@ -388,8 +389,6 @@ def test_every_shipped_category_builds_a_prompt(name: str, image: np.ndarray) ->
 
 
 # ------------------------------------------------------------------ a user's own scene
-
-REPO = Path(__file__).resolve().parent.parent
 
 
 def _lab_drawer() -> Scene:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from paths import REPO
 
 from prompt2craft.errors import ConfigurationError, CraftModelError
 from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart
@@ -292,7 +293,7 @@ def test_docs_notebook_snippet_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     """The notebook cell of docs/physics.md runs as written (renders or reports RenderError)."""
     import re
 
-    docs = Path(__file__).resolve().parents[1] / "docs" / "physics.md"
+    docs = REPO / "docs" / "physics.md"
     notebook = docs.read_text(encoding="utf-8").split("## Notebook", 1)[1]
     block = re.search(r"```python\n(.*?)```", notebook, re.DOTALL)
     assert block, "docs/physics.md has no python block under '## Notebook'"

@@ -21,13 +21,13 @@ import zlib
 from pathlib import Path
 
 import pytest
+from paths import REPO
 
 from prompt2craft import files
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError, ImageError, SceneError
 from prompt2craft.model.category import categories
 
-REPO = Path(__file__).resolve().parents[1]
 NO_FIFO = not hasattr(os, "mkfifo")
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from plans import hole_across_a_rod
 
 import prompt2craft as p2c
 from prompt2craft.stages.physics.stage import run_function_test
@@ -64,24 +65,6 @@ def test_no_plan_escapes_the_classified_failures(case: tuple[str, list[dict[str,
         assert verdict.ok == result.ok and verdict.codes == result.report.codes
     else:
         assert verdict.failed_stage == "position" and verdict.codes == position.report.codes
-
-
-def hole_across_a_rod() -> list[dict[str, Any]]:
-    """A hammer whose handle has a hole across its axis: a layout we document as unsupported."""
-    parts = json.loads(p2c.get_category("hammer").template_json())
-    parts[0], parts[1] = parts[1], parts[0]
-    handle, head = parts
-    handle["Modifications"] = [
-        {"Name": "Hole_1", "Align_x": "CENTER", "Align_y": "RIGHT_LEFT_FULL", "Align_z": "HIGH"}
-    ]
-    handle["Connections"] = []
-    head["Modifications"] = []
-    head["Available_obj"], head["Orientation"] = "rod_d10_l100", "LEFT_RIGHT"
-    head["Connections"] = [
-        {"to_part": "Handle_1", "contact_type": "Inserted", "type": "FIXED",
-         "to_modification": "Hole_1"}
-    ]  # fmt: skip
-    return parts
 
 
 def test_a_hole_physics_cannot_model_is_a_classified_failure() -> None:

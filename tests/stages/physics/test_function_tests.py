@@ -12,10 +12,10 @@ import re
 import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 from typing import Any
 
 import pytest
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, RegistryError
@@ -428,7 +428,7 @@ def table() -> Assembly:
 
 def test_the_function_tests_doc_runs_as_written(registered: list[str]) -> None:
     """Every python block of docs/function-tests.md runs, in order, in one namespace."""
-    docs = Path(__file__).resolve().parents[1] / "docs" / "function-tests.md"
+    docs = REPO / "docs" / "function-tests.md"
     blocks = re.findall(r"```python\n(.*?)```", docs.read_text(encoding="utf-8"), re.DOTALL)
     assert len(blocks) >= 3
     before = set(p2c.function_tests.names())

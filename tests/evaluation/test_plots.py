@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy
 import pytest
 from PIL import Image
-from test_evaluation_sweep import OFFLINE, REPAIR_THEN_RESAMPLE, make_manifest
+from sweeps import OFFLINE, REPAIR_THEN_RESAMPLE, make_manifest
 
 import prompt2craft as p2c
 from prompt2craft.evaluation import plots

@@ -4,60 +4,18 @@ from __future__ import annotations
 
 import asyncio
 import json
-import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from paths import REPO
+from plans import Script, broken_format, colliding, stuck, template
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, LLMError, UnknownComponentError
 from prompt2craft.model.exchange import LLMRequest, LLMResponse
 from prompt2craft.stages.validation import ValidationContext
-
-RESPONSES = Path(__file__).parent.parent / "examples" / "responses"
-
-
-def template(category: str) -> str:
-    return p2c.get_category(category).template_json()
-
-
-def broken_format() -> str:
-    return RESPONSES.joinpath("hammer_broken.md").read_text(encoding="utf-8")
-
-
-def colliding() -> str:
-    """The table template with its second leg where the first is: fails position (collision)."""
-    parts = json.loads(template("table"))
-    legs = [part for part in parts if part["Name"].startswith("Leg")]
-    legs[1]["Connections"] = legs[0]["Connections"]
-    return json.dumps(parts)
-
-
-def stuck() -> str:
-    """A bus whose axles are FIXED in the body: passes format and position, cannot roll."""
-    parts = json.loads(template("bus"))
-    for part in parts:
-        for connection in part.get("Connections", []):
-            connection["type"] = "FIXED"
-    return json.dumps(parts)
-
-
-class Script:
-    """Answers in order and records every request (a thread-safe scripted model)."""
-
-    def __init__(self, *answers: str) -> None:
-        self.answers = list(answers)
-        self.requests: list[LLMRequest] = []
-        self.lock = threading.Lock()
-
-    def complete(self, request: LLMRequest) -> LLMResponse:
-        with self.lock:
-            self.requests.append(request)
-            text = self.answers[min(len(self.requests) - 1, len(self.answers) - 1)]
-        return LLMResponse(text=text, model="script")
-
 
 # --------------------------------------------------------------------------------------- judge
 
@@ -382,7 +340,7 @@ def test_config_round_trips_through_toml(tmp_path: Path) -> None:
 
 
 def test_shipped_configs_load() -> None:
-    configs = Path(__file__).parent.parent / "configs"
+    configs = REPO / "configs"
     default = p2c.Pipeline.from_config(configs / "default.toml")
     assert default.to_config()["backend"]["type"] == "offline.v1"
     paper = p2c.Pipeline.from_config(configs / "paper.toml")
@@ -460,7 +418,7 @@ def test_result_saves_files_that_load(tmp_path: Path, category: str) -> None:
 
 
 def test_result_messages_hold_no_image_bytes(tmp_path: Path) -> None:
-    image = Path(__file__).parent.parent / "examples" / "images" / "hammer.png"
+    image = REPO / "examples" / "images" / "hammer.png"
     result = p2c.Pipeline().run("hammer", image=image)
     url = result.attempts[0].messages[1]["content"][1]["image_url"]["url"]
     assert url.startswith("data:image/png;base64,<") and "sha256:" in url
@@ -532,7 +490,7 @@ def test_a_custom_function_test_is_run_and_described_in_the_prompt() -> None:
 
 
 def test_the_offline_planner_answers_with_the_template_adapted_to_the_users_scene() -> None:
-    scene = Path(__file__).parent.parent / "configs" / "scenes" / "lab-drawer.toml"
+    scene = REPO / "configs" / "scenes" / "lab-drawer.toml"
     result = p2c.Pipeline(scene=scene, strategy="none").run("hammer")
     assert result.ok, result.verdict  # its objects are the scene's, not the default scene's
     names = {obj.name for obj in p2c.load_scene(scene).objects}
@@ -541,7 +499,7 @@ def test_the_offline_planner_answers_with_the_template_adapted_to_the_users_scen
 
 
 def test_function_versions_choose_the_stricter_tests_for_every_category() -> None:
-    strict = p2c.Pipeline.from_config(Path(__file__).parent.parent / "configs" / "strict.toml")
+    strict = p2c.Pipeline.from_config(REPO / "configs" / "strict.toml")
     assert strict.judge_for("hammer").function_test_name == "hit.v2"
     assert strict.judge_for("table").function_test_name == "support.v2"
     assert strict.judge_for("truck").function_test_name == "rolling.v2"

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from paths import REPO
 
 from prompt2craft import files
 from prompt2craft.errors import ConfigurationError
@@ -332,7 +333,6 @@ def test_module_import_is_light() -> None:
 
 # --- the glTF writer (numpy + json + struct, no trimesh) ---------------------------------------
 
-ROOT = Path(__file__).resolve().parents[1]
 GLB_HEADER, CHUNK_HEADER = struct.Struct("<4sII"), struct.Struct("<II")
 COMPONENTS = {"SCALAR": 1, "VEC3": 3}
 COMPONENT_BYTES = {5125: 4, 5126: 4}
@@ -341,7 +341,7 @@ COMPONENT_BYTES = {5125: 4, 5126: 4}
 @cache
 def bench_export():
     """``benchmarks/export.py``: its ``trimesh_glb_bytes`` writes the GLB the old way."""
-    spec = importlib.util.spec_from_file_location("bench_export", ROOT / "benchmarks/export.py")
+    spec = importlib.util.spec_from_file_location("bench_export", REPO / "benchmarks/export.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -9,17 +9,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_pipeline import broken_format, colliding, stuck, template
+from plans import COUNTED, Script, broken_format, colliding, stuck, template
 
 import prompt2craft as p2c
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.stages.judge import Judge
 
-COUNTED: dict[str, Any] = {"budget_s": 3600.0, "max_candidates": 300}
-"""Every search here is bounded by a count of candidates, not by time: a budget never reached
-and at most 300 candidates (the hardest case below needs 80), so what a test finds does not
-depend on the machine's speed. The wall-clock budget is tested with a fake clock."""
 COUNTED_CLI = ["--budget", "3600", "--max-candidates", "300"]
 
 
@@ -146,8 +142,6 @@ def test_the_cli_writes_the_repaired_plan(
 
 
 def test_the_repair_strategy_repairs_before_re_prompting() -> None:
-    from test_pipeline import Script
-
     script = Script(stuck(), template("bus"))
     counted = {"type": "repair", "then": "resample", **COUNTED}
     result = p2c.Pipeline(script, strategy=counted).run("bus")
@@ -214,8 +208,6 @@ def test_max_candidates_bounds_the_search_independently_of_time() -> None:
 
 
 def test_a_feedback_re_prompt_carries_the_closest_repair_as_a_hint() -> None:
-    from test_pipeline import Script
-
     def last_user_text(request: p2c.LLMRequest) -> str:
         content = request.messages[-1]["content"]
         return " ".join(part["text"] for part in content if part["type"] == "text")

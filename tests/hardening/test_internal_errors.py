@@ -21,8 +21,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import pytest
-from test_evaluation_sweep import make_manifest
-from test_pipeline_robustness import hole_across_a_rod
+from paths import REPO
+from plans import hole_across_a_rod
+from sweeps import make_manifest
 
 import prompt2craft as p2c
 from prompt2craft.cli import EXIT_INTERNAL, main
@@ -35,7 +36,6 @@ from prompt2craft.stages.judge import Judge
 from prompt2craft.stages.position.kernel import geometry_kernels
 from prompt2craft.stages.position.manifold_kernel import ManifoldKernel
 
-REPO = Path(__file__).resolve().parents[1]
 IMAGES = REPO / "examples" / "images"
 FEEDBACK_CODES = ("position.", "physics.", "format.", "could not be", "without holes")
 

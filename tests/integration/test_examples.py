@@ -8,11 +8,12 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft.model.plan import plan_json_schema
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = REPO / "examples"
 
 
 def load(name: str) -> ModuleType:

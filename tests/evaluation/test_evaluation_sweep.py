@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import concurrent.futures
-import csv
 import json
 import os
 import random
@@ -12,7 +11,6 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -23,6 +21,7 @@ from loopback_llm import (
     loopback_llm_fixture,
     loopback_server_fixture,
 )
+from sweeps import CATEGORIES, IMAGES, OFFLINE, REPAIR_THEN_RESAMPLE, make_manifest
 
 import prompt2craft as p2c
 from prompt2craft.cli import main
@@ -33,29 +32,6 @@ from prompt2craft.evaluation.runlog import RunLog, read_records
 from prompt2craft.evaluation.sweep import sweep
 
 __all__ = ["loopback_llm_fixture", "loopback_server_fixture"]
-
-IMAGES = Path(__file__).resolve().parents[1] / "examples" / "images"
-CATEGORIES = sorted(p.stem for p in IMAGES.glob("*.png"))
-OFFLINE = {"type": "offline", "temperature": 0.8}
-
-
-def make_manifest(
-    folder: Path, copies: int = 1, categories: Sequence[str] = tuple(CATEGORIES)
-) -> Path:
-    """A CSV manifest of the example images of ``categories``, ``copies`` distinct files each."""
-    rows = []
-    for category in categories:
-        data = (IMAGES / f"{category}.png").read_bytes()
-        for copy in range(copies):
-            name = f"{category}-{copy}.png"
-            (folder / name).write_bytes(data + b"\0" * copy)  # trailing bytes: a new id
-            rows.append({"image": name, "category": category})
-    path = folder / "manifest.csv"
-    with open(path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, ["image", "category"])
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
 
 
 def pipelines(backend: object = OFFLINE) -> list[p2c.Pipeline]:
@@ -283,15 +259,6 @@ def test_cli_evaluate_and_report(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert {"table1.csv", "success.png", "failures.png", "report.md"} <= set(printed["files"])
     assert (run / "report" / "success.png").is_file()  # the default folder
     assert main(["report", str(tmp_path / "nothing")]) == 2
-
-
-# A repair search that does not depend on the machine's speed: bounded by candidates
-REPAIR_THEN_RESAMPLE = {
-    "type": "repair",
-    "then": "resample",
-    "budget_s": 60.0,
-    "max_candidates": 300,
-}
 
 
 def test_a_sweep_compares_resample_with_repair_then_resample_in_one_table(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft import versions as versions_module
@@ -21,8 +22,7 @@ from prompt2craft.evaluation.runlog import read_records
 from prompt2craft.evaluation.sweep import sweep
 from prompt2craft.versions import PACKAGES, differences, locked, parse_lock_toml, versions
 
-ROOT = Path(__file__).resolve().parents[1]
-IMAGES = ROOT / "examples" / "images"
+IMAGES = REPO / "examples" / "images"
 CAPPED = {"manifold3d": 5, "mujoco": 5, "coal": 4}
 """The compiled engines whose next major is not allowed until the suite passed with it."""
 
@@ -206,7 +206,7 @@ def requirements() -> dict[str, str]:
     parse is simple on purpose (``packaging`` may not be installed)."""
     import tomllib
 
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
     lines = list(project["dependencies"])
     for extra in project["optional-dependencies"].values():
         lines += extra
@@ -237,12 +237,12 @@ def test_pyproject_caps_the_engines_and_never_allows_the_bad_litellm_releases() 
 def _base_dependencies() -> list[str]:
     import tomllib
 
-    return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    return tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
 
 
 def test_constraints_pin_exactly_the_floors_of_pyproject() -> None:
     pins = {}
-    for line in (ROOT / "constraints" / "oldest.txt").read_text().splitlines():
+    for line in (REPO / "constraints" / "oldest.txt").read_text().splitlines():
         line = line.split("#")[0].strip()
         if line:
             name, _, version = line.partition("==")
@@ -255,17 +255,17 @@ def test_constraints_pin_exactly_the_floors_of_pyproject() -> None:
 
 def test_the_shipped_lock_versions_agree_with_requirements_lock() -> None:
     pinned = {}
-    for line in (ROOT / "requirements" / "lock.txt").read_text().splitlines():
+    for line in (REPO / "requirements" / "lock.txt").read_text().splitlines():
         match = re.match(r"^([A-Za-z0-9._-]+)==(\S+)", line)
         if match:
             pinned[match.group(1).lower()] = match.group(2)
-    shipped = parse_lock_toml((ROOT / "prompt2craft" / "data" / "lock.toml").read_text())
+    shipped = parse_lock_toml((REPO / "prompt2craft" / "data" / "lock.toml").read_text())
     assert shipped == locked()
     assert {name for name in PACKAGES if name != "prompt2craft"} <= set(shipped)
     for name, version in shipped.items():
         if name != "python":
             assert pinned[name] == version, name
-    lines = (ROOT / "requirements" / "lock.txt").read_text().splitlines()
+    lines = (REPO / "requirements" / "lock.txt").read_text().splitlines()
     assert all("--hash=sha256:" in lines[i + 1] for i, line in enumerate(lines) if "==" in line)
     ranges = requirements()
     for name, version in pinned.items():  # the lock is inside what pyproject allows

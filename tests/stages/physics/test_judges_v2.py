@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from paths import REPO
 
 import prompt2craft as p2c
 from prompt2craft.stages.physics.functions.base import function_tests
@@ -233,8 +234,7 @@ def test_same_seed_same_measurements_and_every_seed_the_same_verdict(name: str, 
 
 
 def test_strict_config_runs_the_v2_test_named_for_the_run() -> None:
-    from pathlib import Path
 
-    config = Path(__file__).resolve().parents[1] / "configs" / "strict.toml"
+    config = REPO / "configs" / "strict.toml"
     result = p2c.Pipeline.from_config(config).run("hammer", function="hit.v2")
     assert result.ok and result.function_test == "hit.v2"
