@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.evaluation.dataset import Dataset, load_dataset
-from prompt2craft.evaluation.driver import Driver, trial_seed
+from prompt2craft.evaluation.driver import Driver, Tally, trial_seed
 
 if TYPE_CHECKING:
     from prompt2craft.pipeline.pipeline import Pipeline
@@ -59,7 +59,7 @@ PAPER_STRATEGIES = ("none", "resample", "feedback_presim", "feedback")
 
 
 @dataclass
-class SweepResult:
+class SweepResult(Tally):
     """What one call of ``sweep`` did.
 
     Attributes:
@@ -74,18 +74,10 @@ class SweepResult:
         shared: Attempts and repair searches shared between pipelines (the same request).
         repaired: Trials that ended with a craft from a repair search.
         wall_s: Wall time of this call (s).
+        names: The pipelines' short names (``strategy_name``), in order.
     """
 
-    out: Path
-    trials: int = 0
-    ok: int = 0
-    errors: int = 0
-    internal_errors: int = 0
-    requested: int = 0
-    reused: int = 0
-    shared: int = 0
-    repaired: int = 0
-    wall_s: float = 0.0
+    out: Path = field(kw_only=True)
     names: list[str] = field(default_factory=list)
 
     def __str__(self) -> str:
