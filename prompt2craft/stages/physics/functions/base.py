@@ -49,6 +49,7 @@ function_tests: Registry[type[FunctionTest]] = Registry(
         "prompt2craft.stages.physics.functions.rolling",
         "prompt2craft.stages.physics.functions.support",
         "prompt2craft.stages.physics.functions.hit_v2",
+        "prompt2craft.stages.physics.functions.hit_v3",
         "prompt2craft.stages.physics.functions.support_v2",
         "prompt2craft.stages.physics.functions.support_v3",
         "prompt2craft.stages.physics.functions.rolling_v2",

@@ -105,6 +105,11 @@ class HitSwingTest(FunctionTest):
 
     # ------------------------------------------------------------------ setup
 
+    def handle_of(self, assembly: Assembly, hit: str) -> str | None:
+        """The part gripped as the handle: the part farthest from ``hit`` along the connections
+        (None: ``hit`` is alone). A stricter version overrides this rule."""
+        return _handle_of(assembly, hit)
+
     def customize(self, spec: mujoco.MjSpec, parts: SpecParts) -> None:
         import mujoco
 
@@ -114,7 +119,7 @@ class HitSwingTest(FunctionTest):
         hitters = [part for part in assembly if part.exec_function] or list(assembly)
         hit = hitters[0]
         self.hit_part = hit.name
-        self.handle = _handle_of(assembly, hit.name)
+        self.handle = self.handle_of(assembly, hit.name)
         if self.handle is None:
             return
         handle = assembly.part(self.handle)
