@@ -93,8 +93,12 @@ def test_wheels_that_cannot_turn_fail() -> None:
 def test_table_with_its_legs_under_one_side_tips() -> None:
     table = [part for part in template("table") if part["Name"] not in ("Leg_3", "Leg_4")]
     report = run(table, "support")
-    assert report.codes == ["physics.ground_contact"]
-    assert "'Tabletop_1' did not touch the ground at the start" in report.failures[0].message
+    # named by what happened (it tipped); the shared condition that stopped it is kept
+    assert report.codes == ["physics.support.tipped"]
+    failure = report.failures[0]
+    assert failure.details["shared_code"] == "physics.ground_contact"
+    assert failure.details["tipped_part"] == "Tabletop_1" and failure.details["tilt_deg"] > 10
+    assert "'Tabletop_1' touched the ground" in failure.message and "tipped over" in failure.message
 
 
 def test_loose_board_balanced_on_a_rod_slides_off_under_the_push() -> None:

@@ -245,8 +245,10 @@ def round_head(offset_mm: float) -> Assembly:
     )
 
 
-@pytest.mark.parametrize("offset_mm", [4.0, 8.0, 12.0])
+@pytest.mark.parametrize("offset_mm", [8.0, 12.0])
 def test_a_curved_side_knocks_the_peg_off_the_hole(offset_mm: float) -> None:
+    # the bar covers the whole lowest line, so only the curved side can reach the peg (at 4 mm a
+    # strip of the line is free and the head is struck there: tests/stages/physics/test_v1_fixes.py)
     result = run_function_test("hit", round_head(offset_mm))
     assert result.report.codes == ["physics.hit.peg_fell"]
     assert result.measurements["first_contact"] == "Head_1"

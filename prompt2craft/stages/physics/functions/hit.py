@@ -296,8 +296,17 @@ def _strike_point(part: PosedPart, parts: tuple[PosedPart, ...]) -> tuple[float,
     """The point (x, y, mm) of ``part``'s bottom face with the most room, and that room (mm).
 
     Room = distance to the nearest obstacle (the footprint of another part below the face, or a
-    hole opening on it), at most the distance to the face's edge. With no free point the face's
-    centre is returned with room 0 (another part will strike first: a miss).
+    hole opening on it), at most the distance to the face's edge. The face is the part's real
+    lowest surface: a cuboid's bottom rectangle; a vertical cylinder's bottom disc (edge
+    distance = radius - distance from the axis); a horizontal cylinder's lowest line (the line
+    under its axis: only points on it are candidates, the edge distance is the distance to the
+    line's ends along the axis and the cylinder's radius across it, so the peg's top, 40 % of the
+    room in radius, lies well inside the cylinder's silhouette and is touched through its
+    centre). Candidates are a 20 x 20 grid over the footprint (19 points along a line). With no
+    free point the face's centre is returned with room 0 (another part will strike first: a
+    miss); a horizontal cylinder whose lowest line has no free point falls back to the grid over
+    its footprint, i.e. a point on its curved side (the only part of it that can reach the peg
+    first; the peg is struck off-centre and tilts: ``physics.hit.peg_fell``).
     """
     low, high = part.min_mm, part.max_mm
     bottom = low[2]
@@ -312,12 +321,44 @@ def _strike_point(part: PosedPart, parts: tuple[PosedPart, ...]) -> tuple[float,
         if hole.axis == 2 and (hole.full or hole.entry_face is Face.BOTTOM)
         for hole_low, hole_high in [_box(hole)]
     ]
-    best = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, 0.0)
     steps = 20
+    if part.shape == "cylinder" and part.axis in (0, 1):
+        best = _best_on_lowest_line(part, obstacles, steps)
+        if best[2] > 0.0:
+            return best
+    disc = part.shape == "cylinder" and part.axis == 2
+    cx, cy = (low[0] + high[0]) / 2, (low[1] + high[1]) / 2
+    radius = (high[0] - low[0]) / 2
+    best = (cx, cy, 0.0)
     for i, j in itertools.product(range(1, steps), repeat=2):
         x = low[0] + (high[0] - low[0]) * i / steps
         y = low[1] + (high[1] - low[1]) * j / steps
-        edge = min(x - low[0], high[0] - x, y - low[1], high[1] - y)
+        if disc:
+            edge = radius - math.hypot(x - cx, y - cy)
+        else:
+            edge = min(x - low[0], high[0] - x, y - low[1], high[1] - y)
+        room = min([edge, *(_distance(x, y, lo, hi) for lo, hi in obstacles)])
+        if room > best[2] + 1e-9:
+            best = (x, y, room)
+    return best
+
+
+def _best_on_lowest_line(
+    part: PosedPart, obstacles: list[tuple[Vec3, Vec3]], steps: int
+) -> tuple[float, float, float]:
+    """The point of a horizontal cylinder's lowest line (under its axis) with the most room:
+    along the line, the distance to its ends and to obstacles; across it, at most the radius."""
+    low, high = part.min_mm, part.max_mm
+    along = part.axis
+    assert along in (0, 1)
+    across = 1 - along
+    middle = (low[across] + high[across]) / 2
+    radius = (high[across] - low[across]) / 2
+    best = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, 0.0)
+    for i in range(1, steps):
+        t = low[along] + (high[along] - low[along]) * i / steps
+        x, y = (t, middle) if along == 0 else (middle, t)
+        edge = min(t - low[along], high[along] - t, radius)
         room = min([edge, *(_distance(x, y, lo, hi) for lo, hi in obstacles)])
         if room > best[2] + 1e-9:
             best = (x, y, room)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
+from prompt2craft.model.reports import Failure
 from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
-from prompt2craft.stages.physics.simulation import Simulation
+from prompt2craft.stages.physics.simulation import Simulation, _Stop
 
 
 class SupportTest(FunctionTest):
@@ -22,7 +24,12 @@ class SupportTest(FunctionTest):
     ``max_displacement_m`` (simulation scale: 1 cm) of their initial pose (t = 0) for the whole
     run, settling included: settling delays the load, never the start of the measurement, so a
     part that falls during settling and then rests fails.
-    Failure: ``physics.support.moved`` naming the part that moved most and by how much.
+    Failure: ``physics.support.moved`` naming the part that moved most and by how much. A
+    failure is named by what happened: when a loaded part's up axis has turned more than
+    ``max_tilt_deg`` from its initial direction (t = 0) by the time the run fails, the code is
+    ``physics.support.tipped`` instead, both for ``physics.support.moved`` and for the shared
+    ``physics.ground_contact`` (a tipping craft usually reaches the ground before the end).
+    Only the code and message change: the verdict (pass or fail) is the same as without it.
     """
 
     name = "support"
@@ -35,8 +42,10 @@ class SupportTest(FunctionTest):
         settle_s: float = 0.3,
         max_displacement_m: float = 0.01,
         jitter_mm: float = 5.0,
+        max_tilt_deg: float = 10.0,
     ) -> None:
         self.force_n = force_n
+        self.max_tilt_deg = max_tilt_deg
         self.jitter_mm = jitter_mm
         self.duration_s = duration_s
         self.settle_s = settle_s
@@ -62,6 +71,8 @@ class SupportTest(FunctionTest):
             self.tops[name] = (dx, dy, extents[2] / 2)
         self.names = assembly.names
         self.initial = sim.positions(self.names)  # t = 0: every displacement is from here
+        self.start_up = {name: sim.rotation_matrix(name)[:, 2].copy() for name in self.loaded}
+        self.tilts = dict.fromkeys(self.loaded, 0.0)
         self.loading = False
         self.worst = np.zeros(len(self.names))
         self.craft_worst = 0.0
@@ -79,12 +90,63 @@ class SupportTest(FunctionTest):
         moves = sim.positions(self.names) - self.initial
         np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
         self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
+        self._sample_tilts(sim)
+
+    def _sample_tilts(self, sim: Simulation) -> None:
+        for name, start in self.start_up.items():
+            cosine = float(np.clip(sim.rotation_matrix(name)[:, 2] @ start, -1.0, 1.0))
+            self.tilts[name] = max(self.tilts[name], math.degrees(math.acos(cosine)))
+
+    def _tipped(self) -> tuple[str, float] | None:
+        """The loaded part that turned most, and by how much (degrees), if beyond the bound."""
+        if not self.tilts:
+            return None
+        name = max(self.tilts, key=lambda part: self.tilts[part])
+        return (name, self.tilts[name]) if self.tilts[name] > self.max_tilt_deg else None
+
+    def run(self, sim: Simulation, rng: np.random.Generator) -> Outcome:
+        """The hooks in order; a shared ground contact of a craft whose loaded part tipped is
+        renamed ``physics.support.tipped`` (it fails either way)."""
+        try:
+            return super().run(sim, rng)
+        except _Stop as stop:
+            if stop.failure.code != "physics.ground_contact":
+                raise
+            self._sample_tilts(sim)
+            tipped = self._tipped()
+            if tipped is None:
+                raise
+            part, tilt = tipped
+            failure = stop.failure
+            touched = failure.details.get("part")
+            raise _Stop(
+                Failure(
+                    code="physics.support.tipped",
+                    message=(
+                        f"Under {self.force_n:g} N pushed down on the top of "
+                        f"{', '.join(repr(n) for n in self.loaded)}, '{part}' tilted "
+                        f"{tilt:.0f} degrees (more than {self.max_tilt_deg:g}) and '{touched}' "
+                        f"touched the ground at t = {sim.time_s:.2f} s: the craft tipped over. "
+                        f"Spread the supports (legs, panels) out under the loaded parts, to "
+                        f"their corners; a single support off the centre or a narrow base "
+                        f"cannot carry the load."
+                    ),
+                    location=failure.location,
+                    details={
+                        **failure.details,
+                        "shared_code": failure.code,
+                        "tipped_part": part,
+                        "tilt_deg": round(tilt, 3),
+                    },
+                )
+            ) from None
 
     def evaluate(self, sim: Simulation) -> Outcome:
         if sim.steps % sim.limits.check_every:  # the final pose, when it was not sampled
             moves = sim.positions(self.names) - self.initial
             np.maximum(self.worst, np.linalg.norm(moves, axis=1), out=self.worst)
             self.craft_worst = max(self.craft_worst, float(np.linalg.norm(moves.mean(axis=0))))
+            self._sample_tilts(sim)
         worst_index = int(np.argmax(self.worst))
         worst_part = self.names[worst_index]
         measurements: dict[str, Any] = {
@@ -100,6 +162,24 @@ class SupportTest(FunctionTest):
         }
         moved = float(self.worst[worst_index])
         if moved >= self.max_displacement_m or self.craft_worst >= self.max_displacement_m:
+            tipped = self._tipped()
+            if tipped is not None:
+                part, tilt = tipped
+                return Outcome(
+                    ok=False,
+                    code="physics.support.tipped",
+                    message=(
+                        f"Under {self.force_n:g} N pushed down on the top of "
+                        f"{', '.join(repr(n) for n in self.loaded)}, '{part}' tilted "
+                        f"{tilt:.0f} degrees (more than {self.max_tilt_deg:g}) and "
+                        f"'{worst_part}' moved {moved * 100:.1f} cm (at most "
+                        f"{self.max_displacement_m * 100:g} cm allowed): the craft tipped over. "
+                        f"Spread the supports (legs, panels) out under the loaded parts, to "
+                        f"their corners; a single support off the centre or a narrow base "
+                        f"cannot carry the load."
+                    ),
+                    measurements={**measurements, "tipped_part": part, "tilt_deg": round(tilt, 3)},
+                )
             return Outcome(
                 ok=False,
                 code="physics.support.moved",
