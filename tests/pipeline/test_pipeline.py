@@ -500,11 +500,11 @@ def test_the_offline_planner_answers_with_the_template_adapted_to_the_users_scen
 
 def test_function_versions_choose_the_stricter_tests_for_every_category() -> None:
     strict = p2c.Pipeline.from_config(REPO / "configs" / "strict.toml")
-    assert strict.judge_for("hammer").function_test_name == "hit.v2"
+    assert strict.judge_for("hammer").function_test_name == "hit.v3"
     assert strict.judge_for("table").function_test_name == "support.v3"
     assert strict.judge_for("truck").function_test_name == "rolling.v3"
     assert p2c.Pipeline().judge_for("hammer").function_test_name == "hit.v1"
-    assert strict.to_config()["function_versions"]["hit"] == "hit.v2"
+    assert strict.to_config()["function_versions"]["hit"] == "hit.v3"
     result = strict.run("table")
     assert result.ok and result.function_test == "support.v3"
     with pytest.raises(ConfigurationError, match="function_versions maps"):
