@@ -41,7 +41,7 @@ def stuck() -> str:
 
 
 def hole_across_a_rod() -> list[dict[str, Any]]:
-    """A hammer whose handle has a hole across its axis: a layout we document as unsupported."""
+    """A hammer whose handle has a hole across its axis (decomposed for MuJoCo since issue 18)."""
     parts = json.loads(p2c.get_category("hammer").template_json())
     parts[0], parts[1] = parts[1], parts[0]
     handle, head = parts

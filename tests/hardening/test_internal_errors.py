@@ -150,12 +150,13 @@ def test_judge_raises_when_mujoco_compile_fails(failing_compile: None) -> None:
     )
 
 
-def test_only_documented_hole_layouts_are_model_errors(monkeypatch: pytest.MonkeyPatch) -> None:
-    """decomposable()'s reasons stay physics.model_error with their feedback; a decomposition
-    of a supported layout that gives nothing is ours (was: physics.model_error too)."""
+def test_a_cross_hole_is_judged_an_empty_decomposition_is_ours(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A hole across a rod is decomposed and judged (it was physics.model_error); a
+    decomposition that gives nothing is ours, not a verdict."""
     verdict = p2c.judge(hole_across_a_rod(), category="hammer")
-    assert verdict.codes == ["physics.model_error"]
-    assert "across" in verdict.reports[-1].failures[0].message
+    assert "physics.model_error" not in verdict.codes and verdict.stage_reached >= 3
 
     import prompt2craft.stages.physics.decompose as decompose
 

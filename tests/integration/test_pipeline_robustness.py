@@ -67,10 +67,10 @@ def test_no_plan_escapes_the_classified_failures(case: tuple[str, list[dict[str,
         assert verdict.failed_stage == "position" and verdict.codes == position.report.codes
 
 
-def test_a_hole_physics_cannot_model_is_a_classified_failure() -> None:
-    """A rod with a hole across its axis places and validates, but MuJoCo cannot model it."""
+def test_a_hole_across_a_rod_places_and_is_simulated() -> None:
+    """A rod with a hole across its axis places, validates and is simulated (its convex pieces:
+    tests/stages/physics/test_cross_holes.py); it used to be physics.model_error."""
     position = p2c.check_position(p2c.parse_plan(hole_across_a_rod()).plan)
     assert position.ok, position.report
     result = run_function_test("hit", position.assembly)
-    assert result.report.codes == ["physics.model_error"]
-    assert "across" in result.report.failures[0].message
+    assert "physics.model_error" not in result.report.codes and result.simulated_s > 0

@@ -25,45 +25,38 @@ _REL_EPS = 1e-9
 def decomposable(part: PosedPart, *, segments: int = 24) -> str | None:
     """Why ``convex_pieces`` cannot decompose the part, or None when it can.
 
-    Supported: a cuboid with any number of axis-aligned holes (circular or rectangular, FULL or
-    HALF) whose bounding boxes do not overlap; a cylinder with one hole along its own axis
-    (centred or not). Not supported: a part without holes (collide it as its primitive), a hole
-    across a cylinder's axis, more than one hole in a cylinder, two holes whose bounding boxes
-    overlap.
+    Every holed part can be decomposed: a cuboid or a cylinder with any number of axis-aligned
+    holes (circular or rectangular, FULL or HALF, along a cylinder's axis or across it, their
+    bounding boxes apart or overlapping). The only refusal is a part without holes (collide it
+    as its primitive).
 
     Args:
         part: The posed part (world frame, mm).
         segments: Sides of every circle (a circular hole's bounding box is its polygon's).
 
     Returns:
-        A one-line reason naming the part and the holes, or None.
+        A one-line reason naming the part, or None.
     """
     if not part.holes:
         return f"part {part.name!r} has no holes: collide it as its primitive"
-    if part.axis is not None:
-        across = [hole.name for hole in part.holes if hole.axis != part.axis]
-        if across:
-            return (
-                f"part {part.name!r}: hole {', '.join(across)} runs across the cylinder's axis;"
-                " only a hole along a cylinder's own axis is supported"
-            )
-        if len(part.holes) > 1:
-            return (
-                f"part {part.name!r}: a cylinder with {len(part.holes)} holes; only one hole"
-                " along its axis is supported"
-            )
-        return None
-    eps = _REL_EPS * max(part.extents_mm)
-    boxes = [(hole, _hole_box(part, hole, segments)) for hole in part.holes]
-    for index, (first, (low1, high1)) in enumerate(boxes):
-        for second, (low2, high2) in boxes[index + 1 :]:
-            if all(min(high1[k], high2[k]) - max(low1[k], low2[k]) > eps for k in range(3)):
-                return (
-                    f"part {part.name!r}: the bounding boxes of holes {first.name!r} and"
-                    f" {second.name!r} overlap; only holes with separate bounding boxes are"
-                    " supported"
-                )
     return None
+
+
+def _simple_layout(part: PosedPart, segments: int) -> bool:
+    """Whether the part has the layouts decomposed by the exact grid / annulus schemes.
+
+    A cuboid whose holes' bounding boxes do not overlap, or a cylinder with a single hole along
+    its own axis; every other layout goes to ``_general_pieces``.
+    """
+    if part.axis is not None:
+        return len(part.holes) == 1 and part.holes[0].axis == part.axis
+    eps = _REL_EPS * max(part.extents_mm)
+    boxes = [_hole_box(part, hole, segments) for hole in part.holes]
+    for index, (low1, high1) in enumerate(boxes):
+        for low2, high2 in boxes[index + 1 :]:
+            if all(min(high1[k], high2[k]) - max(low1[k], low2[k]) > eps for k in range(3)):
+                return False
+    return True
 
 
 def convex_pieces(part: PosedPart, *, segments: int = 24) -> list[np.ndarray]:
@@ -81,7 +74,11 @@ def convex_pieces(part: PosedPart, *, segments: int = 24) -> list[np.ndarray]:
     and the remaining grid cells are merged greedily into as few boxes as found. A cylinder with
     a hole along its axis becomes one prism per hole-polygon edge over the hole's length (the
     annulus split by the same rays; quadrilaterals for a centred circular hole) plus a solid
-    prism for the rest of a HALF hole's length.
+    prism for the rest of a HALF hole's length. Every other layout (holes across a cylinder's
+    axis, several holes in a cylinder, holes whose bounding boxes overlap) is decomposed by
+    ``_general_pieces``: the holes are subtracted one by one by plane cuts (the same sectors
+    around each hole), so the pieces stay convex, disjoint and equal in union to the kernel's
+    solid.
 
     Args:
         part: A posed part with holes (world frame, mm); see ``decomposable``.
@@ -99,9 +96,148 @@ def convex_pieces(part: PosedPart, *, segments: int = 24) -> list[np.ndarray]:
     reason = decomposable(part, segments=segments)
     if reason is not None:
         raise ValueError(reason)
+    if not _simple_layout(part, segments):
+        return _general_pieces(part, segments)
     if part.axis is not None:
         return _cylinder_pieces(part, part.holes[0], segments)
     return _cuboid_pieces(part, segments)
+
+
+def _general_pieces(part: PosedPart, segments: int) -> list[np.ndarray]:
+    """Any hole layout: subtract the holes one by one from a set of convex pieces.
+
+    The part starts as one convex piece (its box, or its ``segments``-gon prism). Each hole in
+    turn is subtracted from every piece whose bounding box overlaps the hole's: the piece is cut
+    by the six planes of the hole's bounding box (the part's axis first for a cylinder, so a
+    rod becomes slabs between its holes), the parts outside the box are kept, and the core
+    inside it is split, as in ``_sectors``, by the half-planes through the hole's axis and each
+    polygon vertex and beyond each polygon edge (nothing is left of a rectangular hole's core).
+    Every cut is a plane, so every piece stays convex; the pieces of one cut tile the piece they
+    came from, so they never overlap and cover the part minus the holes' polygonal prisms.
+    """
+    eps = _REL_EPS * max(part.extents_mm)
+    low, high = part.min_mm, part.max_mm
+    if part.axis is None:
+        pieces = [
+            np.array(
+                [
+                    [x, y, z]
+                    for x in (low[0], high[0])
+                    for y in (low[1], high[1])
+                    for z in (low[2], high[2])
+                ],
+                dtype=float,
+            )
+        ]
+        order = [0, 1, 2]
+    else:
+        u, v = (k for k in range(3) if k != part.axis)
+        radius = (part.diameter_mm or 0.0) / 2
+        outer = _ngon((part.center_mm[u], part.center_mm[v]), radius, segments, _PHASE[part.axis])
+        pieces = [_extrude(outer, part.axis, low[part.axis], high[part.axis])]
+        order = [part.axis, u, v]
+    for hole in part.holes:
+        box_low, box_high = _hole_box(part, hole, segments)
+        if any(box_high[k] - box_low[k] <= eps for k in range(3)):
+            continue  # the hole misses the part
+        result: list[np.ndarray] = []
+        for piece in pieces:
+            result.extend(_subtract(piece, hole, box_low, box_high, order, segments, eps))
+        pieces = result
+    return pieces
+
+
+def _subtract(
+    piece: np.ndarray,
+    hole: HoleCut,
+    box_low: list[float],
+    box_high: list[float],
+    order: list[int],
+    segments: int,
+    eps: float,
+) -> list[np.ndarray]:
+    """Convex pieces of ``piece`` minus the hole's prism (see ``_general_pieces``)."""
+    piece_low, piece_high = piece.min(axis=0), piece.max(axis=0)
+    if any(
+        min(piece_high[k], box_high[k]) - max(piece_low[k], box_low[k]) <= eps for k in range(3)
+    ):
+        return [piece]
+    kept: list[np.ndarray] = []
+    core: np.ndarray | None = piece
+    for axis in order:
+        for sign, bound in ((-1.0, box_low[axis]), (1.0, box_high[axis])):
+            if core is None:
+                break
+            normal = np.zeros(3)
+            normal[axis] = sign  # outside: sign * (x - bound) >= 0
+            outside = _clip3(core, -normal, sign * bound, eps)
+            if outside is not None:
+                kept.append(outside)
+            core = _clip3(core, normal, -sign * bound, eps)
+    if core is None or hole.diameter_mm is None:
+        return kept  # a rectangular hole's core is its bounding box: nothing is left
+    u, v = hole.cross_axes
+    polygon = _hole_polygon(hole, segments)
+    cu, cv = hole.center_mm[u], hole.center_mm[v]
+    for index, (au, av) in enumerate(polygon):
+        bu, bv = polygon[(index + 1) % len(polygon)]
+        sector: np.ndarray | None = core
+        for a, b, c in (
+            _left_of((cu, cv), (au - cu, av - cv), keep_left=True),
+            _left_of((cu, cv), (bu - cu, bv - cv), keep_left=False),
+            _left_of((au, av), (bu - au, bv - av), keep_left=False),
+        ):
+            if sector is None:
+                break
+            normal = np.zeros(3)
+            normal[u], normal[v] = a, b
+            sector = _clip3(sector, normal, c, eps)
+        if sector is not None:
+            kept.append(sector)
+    return kept
+
+
+def _clip3(
+    vertices: np.ndarray, normal: np.ndarray, offset: float, eps: float
+) -> np.ndarray | None:
+    """The part of a convex polytope (its corners) where ``normal . x + offset <= 0``.
+
+    Its corners are among the kept vertices and the crossings of the plane by the segments
+    between a vertex inside and one outside (every edge is such a segment; the other segments
+    lie inside the polytope, so their crossings are inside the cut and add nothing to the hull).
+    None when less than a thin sliver (``eps``) is left.
+    """
+    scale = float(np.linalg.norm(normal))
+    side = (vertices @ normal + offset) / scale
+    if (side <= eps).all():
+        return vertices
+    if (side >= -eps).all():
+        return None
+    below, above = side < -eps, side > eps
+    f_below, f_above = side[below][:, None], side[above][None, :]
+    t = (f_below / (f_below - f_above))[..., None]
+    start, end = vertices[below][:, None, :], vertices[above][None, :, :]
+    crossings = (start + t * (end - start)).reshape(-1, 3)
+    return _corners(np.concatenate([vertices[~above], crossings]), eps)
+
+
+def _corners(points: np.ndarray, eps: float) -> np.ndarray | None:
+    """The corners of the points' convex hull, in input order; None when it has no volume."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(points) < 4:
+        return None
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return None
+    if hull.volume <= eps * float(np.ptp(points, axis=0).max()) ** 2:
+        return None
+    corners: list[np.ndarray] = []
+    for point in points[np.sort(hull.vertices)]:
+        if all(np.abs(point - other).max() > eps for other in corners):
+            corners.append(point)
+    return np.array(corners)
 
 
 def _cuboid_pieces(part: PosedPart, segments: int) -> list[np.ndarray]:

@@ -5,8 +5,8 @@ after scaling, ``m = mm * settings.scale / 1000``, in the same axes. A body sits
 bounding-box centre; its geoms are placed relative to it. mujoco is imported inside the functions,
 so importing this module stays light; it never configures OpenGL (rendering does: ``physics.gl``).
 
-Two kinds of error: ``CraftModelError`` is a rule-based rejection of the craft (hole layouts that
-``physics.decompose.decomposable`` documents as unsupported, an assembly without parts), which
+Two kinds of error: ``CraftModelError`` is a rule-based rejection of the craft (an assembly
+without parts, or a hole layout ``physics.decompose.decomposable`` refuses: none today), which
 the physics stage reports as ``physics.model_error``; anything else that fails while building
 (the convex decomposition raising or giving no pieces, manifold3d's hull, MuJoCo's spec calls
 or ``compile()``) is prompt2craft's failure and raised as ``InternalError``, never a verdict.
@@ -391,8 +391,8 @@ def build_model(
         The compiled ``CraftModel``.
 
     Raises:
-        CraftModelError: a holed part has a hole layout ``physics.decompose.decomposable``
-            documents as unsupported, or the assembly has no parts (the plan's: a verdict).
+        CraftModelError: the assembly has no parts, or a hole layout
+            ``physics.decompose.decomposable`` refuses (none today) (the plan's: a verdict).
         InternalError: the decomposition, manifold3d's hull, a MuJoCo spec call or
             ``compile()`` failed (prompt2craft's failure, not the plan's).
     """

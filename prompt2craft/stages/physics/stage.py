@@ -87,9 +87,8 @@ def run_function_test(
 
     Returns:
         The ``FunctionResult``; a craft that fails is a result with ``ok`` False, never an
-        exception. ``physics.model_error`` only for the hole layouts
-        ``physics.decompose.decomposable`` documents as unsupported (and an assembly without
-        parts).
+        exception. ``physics.model_error`` only for an assembly without
+        parts (and a hole layout ``physics.decompose.decomposable`` refused, none today).
 
     Raises:
         TypeError: ``assembly`` is not an ``Assembly`` (e.g. a ``CraftPlan``: place it first).

@@ -295,39 +295,19 @@ def test_other_segment_counts_match_the_kernel() -> None:
         assert (union - truth).volume() + (truth - union).volume() < 1e-6
 
 
-def test_unsupported_parts_give_a_reason_and_raise() -> None:
+def test_only_a_part_without_holes_is_refused() -> None:
+    """Cross holes, several holes in a cylinder and overlapping boxes: see test_cross_holes.py."""
     plain = PosedPart(
         name="Plain", object_name="block", shape="cuboid", center_mm=(0, 0, 5), extents_mm=(10,) * 3
     )
+    reason = decomposable(plain)
+    assert reason is not None and "no holes" in reason and plain.name in reason
+    with pytest.raises(ValueError, match="no holes"):
+        convex_pieces(plain)
     across = _hand_made()["OffCentreDisc"].model_copy(
         update={"holes": (_hole(2, (0.0, 0.0, 25.0), 50.0, diameter_mm=5.0),)}
     )
-    two = _hand_made()["OffCentreDisc"].model_copy(
-        update={
-            "holes": (
-                _hole(1, (12.5, 0.0, 25.0), 20.0, diameter_mm=5.0),
-                _hole(1, (-12.5, 0.0, 25.0), 20.0, diameter_mm=5.0),
-            )
-        }
-    )
-    overlapping = _hand_made()["TwoAxes"].model_copy(
-        update={
-            "holes": (
-                _hole(0, (0.0, 0.0, 20.0), 100.0, diameter_mm=8.0),
-                _hole(2, (0.0, 2.0, 20.0), 40.0, diameter_mm=8.0),
-            )
-        }
-    )
-    for part, words in [
-        (plain, "no holes"),
-        (across, "across the cylinder's axis"),
-        (two, "2 holes"),
-        (overlapping, "overlap"),
-    ]:
-        reason = decomposable(part)
-        assert reason is not None and words in reason and part.name in reason
-        with pytest.raises(ValueError, match=words):
-            convex_pieces(part)
+    assert decomposable(across) is None
     for _, part, _ in CASES:
         assert decomposable(part) is None
     with pytest.raises(ValueError, match="segments"):

@@ -320,14 +320,14 @@ def test_not_enough_distance_fires_while_the_wheels_turn() -> None:
     assert all(t >= 1.0 for t in result.measurements["turns"].values())
 
 
-def test_a_cylinder_with_a_hole_across_its_axis_is_a_model_error() -> None:
+def test_a_cylinder_with_a_hole_across_its_axis_is_simulated() -> None:
     hole = HoleCut(name="Hole_1", axis=2, full=True, entry_face=Face.TOP, center_mm=(0, 0, 15),
                    length_mm=30, diameter_mm=11, inserted_part="Pin_1")  # fmt: skip
     drum = rod("Drum_1", (0, 0, 15), 30, 100, 0, holes=(hole,), exec_function=True)
     pin = rod("Pin_1", (0, 0, 15), 10, 30, 2)
     craft = Assembly(parts=(drum, pin), connections=(joint("Pin_1", "Drum_1", kind=INSERTED),))
-    result = run_function_test("support", craft)
-    assert result.report.codes == ["physics.model_error"]
+    result = run_function_test("support", craft)  # was physics.model_error: now decomposed
+    assert "physics.model_error" not in result.report.codes and result.simulated_s > 0
 
 
 # ------------------------------------------------------------------ positives, determinism

@@ -242,7 +242,7 @@ def test_invalid_settings_are_refused(changes: dict[str, object]) -> None:
         PhysicsSettings(**changes)  # type: ignore[arg-type]
 
 
-def test_unsupported_holed_part_is_a_clear_error() -> None:
+def test_a_rod_with_a_hole_across_its_axis_builds() -> None:
     hole = HoleCut(
         name="Hole_1",
         axis=0,
@@ -262,8 +262,13 @@ def test_unsupported_holed_part_is_a_clear_error() -> None:
         axis=2,
         holes=(hole,),
     )
-    with pytest.raises(CraftModelError, match="Rod_1"):
-        build_model(Assembly(parts=(rod,)))
+    craft = build_model(Assembly(parts=(rod,)))  # was a CraftModelError: now decomposed
+    assert craft.model.ngeom > 1  # the ground and the rod's convex pieces
+
+
+def test_an_assembly_without_parts_is_a_clear_error() -> None:
+    with pytest.raises(CraftModelError, match="has no parts"):
+        build_model(Assembly(parts=()))
 
 
 def test_table_stands_still_under_gravity() -> None:
