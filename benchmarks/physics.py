@@ -24,8 +24,8 @@ step). Now: the separation check stops at the first geom pair within the limit (
 pair that cleared it last time) and finds the touching pairs with numpy; the rest is computed
 once in ``Simulation.__post_init__``. Verdicts and measurements are unchanged.
 
-Then the stricter v2 tests (``hit.v2``, ``support.v2``, ``rolling.v2``) on each template, and
-``rolling.v3`` on the rolling ones: the median wall time of a run (model building included),
+Then each template's function test in every version (v1, v2, v3) in the same run: the median
+wall time of a run (model building included), v3 against its v1 (target <= 2x),
 target < 1 s (``tests/stages/physics/test_judges_v2.py`` and ``test_rolling_v3.py`` bound their
 simulated time and steps instead).
 
@@ -185,28 +185,32 @@ def main() -> None:
 
 
 def v2_runs(repeat: int) -> None:
-    """Median wall time of each template's v2 function test, and of ``rolling.v3`` on the
-    rolling templates and ``support.v3`` on the support templates (target < 1 s)."""
-    print(f"\n{'template':<11} {'test':<11} {'steps':>5} {'run':>6}  verdict")
-    slowest = 0.0
+    """Median wall time of each template's function test in every version (v1, v2, v3), model
+    building included, in the same run; targets: each strict run < 1 s, v3 <= 2x its v1."""
+    print(f"\n{'template':<11} {'test':<11} {'steps':>5} {'run':>6} {'/ v1':>5}  verdict")
+    slowest, worst = 0.0, 0.0
     for name in p2c.categories.names():
         category = p2c.get_category(name)
         assembly = place(category.template).assembly
-        tests = [f"{category.function}.v2"] + (
-            ["rolling.v3"] if category.function == "rolling" else []
-        )
-        tests += ["support.v3"] if category.function == "support" else []
-        for test in tests:
+        v1_run = 0.0
+        for version in ("v1", "v2", "v3"):
+            test = f"{category.function}.{version}"
             results = [run_function_test(test, assembly) for _ in range(repeat)]
             run = statistics.median(result.wall_s for result in results)
-            slowest = max(slowest, run)
+            v1_run = run if version == "v1" else v1_run
+            if version != "v1":
+                slowest = max(slowest, run)
+            if version == "v3":
+                worst = max(worst, run / v1_run)
             result = results[-1]
             print(
-                f"{name:<11} {test:<11} {result.measurements['steps']:>5} {run:>6.3f}  "
-                f"{'pass' if result.ok else result.report.codes}"
+                f"{name:<11} {test:<11} {result.measurements['steps']:>5} {run:>6.3f} "
+                f"{run / v1_run:>5.2f}  {'pass' if result.ok else result.report.codes}"
             )
     status = "ok" if slowest < 1 else "MISSED"
-    print(f"target: each v2 (and rolling.v3) run < 1 s: slowest {slowest:.3f} s, {status}")
+    print(f"target: each strict (v2, v3) run < 1 s: slowest {slowest:.3f} s, {status}")
+    ratio = "ok" if worst <= 2 else "MISSED"
+    print(f"target: v3 <= 2x its v1 (same run): worst {worst:.2f}x, {ratio}")
 
 
 if __name__ == "__main__":
