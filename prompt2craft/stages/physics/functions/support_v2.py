@@ -76,9 +76,14 @@ class SupportEdgeTest(FunctionTest):
             "out under the corners, not stand only in the middle."
         )
 
+    def loaded_parts(self, sim: Simulation) -> list[str]:
+        """The parts loaded, in plan order: those with ``exec_function`` true. A stricter version
+        overrides this rule."""
+        return [part.name for part in sim.craft.assembly if part.exec_function]
+
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
         assembly = sim.craft.assembly
-        self.loaded = [part.name for part in assembly if part.exec_function]
+        self.loaded = self.loaded_parts(sim)
         self.loads: dict[str, list[tuple[tuple[float, float, float], np.ndarray]]] = {}
         for name in self.loaded:
             ex, ey, ez = assembly.part(name).extents_mm

@@ -24,8 +24,7 @@ parts: the centre, then the edge midpoints and corners, with an outward push.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -88,18 +87,6 @@ def support_path(
                 seen[other.name] = [*seen[part.name], other.name]
                 queue.append(other)
     return None
-
-
-class _Relabelled:
-    """The simulation as ``SupportEdgeTest.initialize`` reads it, with the assembly's
-    ``exec_function`` flags set on the parts ``support.v3`` loads (everything else delegated)."""
-
-    def __init__(self, sim: Simulation, assembly: Assembly) -> None:
-        self._sim = sim
-        self.craft = SimpleNamespace(assembly=assembly)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._sim, name)
 
 
 class SupportRaisedTest(SupportEdgeTest):
@@ -231,20 +218,14 @@ class SupportRaisedTest(SupportEdgeTest):
                 )
         return None
 
-    def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
+    def loaded_parts(self, sim: Simulation) -> list[str]:
+        """The top surfaces found from the geometry and the ``exec_function`` parts, in plan
+        order."""
         assembly = sim.craft.assembly
         if not hasattr(self, "surfaces"):  # called without run: find them now
             self.geometry(assembly, sim.limits.ground_mm)
         loaded = set(self.surfaces) | {part.name for part in assembly if part.exec_function}
-        relabelled = assembly.model_copy(
-            update={
-                "parts": tuple(
-                    part.model_copy(update={"exec_function": part.name in loaded})
-                    for part in assembly
-                )
-            }
-        )
-        super().initialize(cast(Simulation, _Relabelled(sim, relabelled)), rng)
+        return [part.name for part in assembly if part.name in loaded]
 
     def run(self, sim: Simulation, rng: np.random.Generator) -> Outcome:
         """The geometry first; then ``support.v2``'s run on the loaded parts."""
