@@ -217,6 +217,25 @@ class Assembly(BaseModel):
         pairs = [(c.part, c.to_part) for c in self.connections if c.fixed or not fixed_only]
         return connected_groups(self.names, pairs)
 
+    def hops(self, *start: str) -> dict[str, int]:
+        """Connections between each part and the nearest of ``start`` (0 for those), over every
+        connection in either direction; parts not connected to them are left out."""
+        neighbours: dict[str, set[str]] = {name: set() for name in self.names}
+        for connection in self.connections:
+            neighbours[connection.part].add(connection.to_part)
+            neighbours[connection.to_part].add(connection.part)
+        hops = dict.fromkeys(start, 0)
+        frontier = list(start)
+        while frontier:
+            following = []
+            for name in frontier:
+                for other in sorted(neighbours[name]):
+                    if other not in hops:
+                        hops[other] = hops[name] + 1
+                        following.append(other)
+            frontier = following
+        return hops
+
     def degree(self, name: str) -> int:
         """Number of connections naming the part, declared by it or by another part."""
         return sum((c.part == name) + (c.to_part == name) for c in self.connections)

@@ -269,20 +269,7 @@ def grip_part(assembly: Assembly, hit_parts: list[str]) -> str:
     """Where the craft is held in the hit test: the part farthest from the hit parts along the
     connections (hops), then the farthest from them in space (centre to centre), then the first
     in the plan; with one part, the hit part itself."""
-    neighbours: dict[str, set[str]] = {name: set() for name in assembly.names}
-    for c in assembly.connections:
-        neighbours[c.part].add(c.to_part)
-        neighbours[c.to_part].add(c.part)
-    hops = dict.fromkeys(hit_parts, 0)
-    frontier = list(hit_parts)
-    while frontier:
-        following = []
-        for name in frontier:
-            for other in sorted(neighbours[name]):
-                if other not in hops:
-                    hops[other] = hops[name] + 1
-                    following.append(other)
-        frontier = following
+    hops = assembly.hops(*hit_parts)
     centres = {part.name: np.array(part.center_mm) for part in assembly}
 
     def key(name: str) -> tuple[float, float, int]:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -394,18 +393,7 @@ def _handle_of(assembly: Assembly, hit: str) -> str | None:
     """The part farthest from ``hit`` along the connections (graph distance; ties: the part
     whose centre is farthest from ``hit``'s, then the first name); None when ``hit`` is
     connected to nothing."""
-    neighbours: dict[str, set[str]] = {name: set() for name in assembly.names}
-    for connection in assembly.connections:
-        neighbours[connection.part].add(connection.to_part)
-        neighbours[connection.to_part].add(connection.part)
-    distance = {hit: 0}
-    queue = deque([hit])
-    while queue:
-        name = queue.popleft()
-        for other in sorted(neighbours[name]):
-            if other not in distance:
-                distance[other] = distance[name] + 1
-                queue.append(other)
+    distance = assembly.hops(hit)
     centre = np.asarray(assembly.part(hit).center_mm, dtype=float)
     others = [
         (-steps, -round(float(np.linalg.norm(assembly.part(name).center_mm - centre)), 6), name)

@@ -39,7 +39,6 @@ with these changes (craft mm, posed assembly at t = 0):
 from __future__ import annotations
 
 import itertools
-from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -67,18 +66,7 @@ def grip_part(assembly: Assembly, hit: str) -> str | None:
     """The handle: the part connected to ``hit`` (directly or through others) with the longest
     own length; ties: the farthest along the connections, then the centre farthest from
     ``hit``'s, then the first name. None when ``hit`` is connected to nothing."""
-    neighbours: dict[str, set[str]] = {name: set() for name in assembly.names}
-    for connection in assembly.connections:
-        neighbours[connection.part].add(connection.to_part)
-        neighbours[connection.to_part].add(connection.part)
-    distance = {hit: 0}
-    queue = deque([hit])
-    while queue:
-        name = queue.popleft()
-        for other in sorted(neighbours[name]):
-            if other not in distance:
-                distance[other] = distance[name] + 1
-                queue.append(other)
+    distance = assembly.hops(hit)
     centre = np.asarray(assembly.part(hit).center_mm, dtype=float)
     ranked = [
         (
