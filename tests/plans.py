@@ -19,6 +19,19 @@ def template(category: str) -> str:
     return p2c.get_category(category).template_json()
 
 
+def template_parts(category: str) -> list[dict[str, Any]]:
+    """A category's template as the paper's JSON parts (a fresh list, to edit)."""
+    return json.loads(template(category))
+
+
+def judged(parts: list[dict[str, Any]] | str, test: Any, seed: int = 0) -> p2c.FunctionResult:
+    """The result of function test ``test`` on an answer that passes format and position."""
+    answer = parts if isinstance(parts, str) else json.dumps(parts)
+    verdict = p2c.judge(answer, function_test=test, seed=seed)
+    assert verdict.function_result is not None, verdict.reports
+    return verdict.function_result
+
+
 def broken_format() -> str:
     return RESPONSES.joinpath("hammer_broken.md").read_text(encoding="utf-8")
 

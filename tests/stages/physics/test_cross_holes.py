@@ -13,10 +13,11 @@ import json
 import numpy as np
 import pytest
 from manifold3d import Manifold, OpType
+from parts import cut_hole
 from scipy.spatial import ConvexHull
 
 import prompt2craft as p2c
-from prompt2craft.model.assembly import HoleCut, PosedPart
+from prompt2craft.model.assembly import PosedPart
 from prompt2craft.model.category import get_category
 from prompt2craft.model.plan import CraftPlan, Face
 from prompt2craft.stages.physics.decompose import convex_pieces, decomposable
@@ -28,20 +29,6 @@ SEGMENTS = 24
 VOLUME_TOLERANCE_PCT = 1e-6
 
 
-def _hole(axis: int, centre, length: float, *, full: bool = True, entry=None, **size) -> HoleCut:
-    faces = {0: Face.BACK, 1: Face.RIGHT, 2: Face.BOTTOM}
-    return HoleCut(
-        name=f"Hole_{axis}_{centre}",
-        axis=axis,
-        full=full,
-        entry_face=entry or faces[axis],
-        center_mm=centre,
-        length_mm=length,
-        inserted_part="Peg_1",
-        **size,
-    )
-
-
 _ROD = {
     "name": "Rod",
     "object_name": "rod",
@@ -50,17 +37,17 @@ _ROD = {
     "extents_mm": (20.0, 20.0, 120.0),
     "axis": 2,
 }
-_CROSS_X = _hole(0, (0.0, 0.0, 40.0), 20.0, diameter_mm=10.0)
+_CROSS_X = cut_hole(0, (0.0, 0.0, 40.0), 20.0, diameter_mm=10.0)
 CASES = {
     "rod-one-cross-hole": PosedPart(**_ROD, holes=(_CROSS_X,)),
     "rod-two-cross-holes": PosedPart(
-        **_ROD, holes=(_CROSS_X, _hole(1, (0.0, 0.0, 90.0), 20.0, diameter_mm=8.0))
+        **_ROD, holes=(_CROSS_X, cut_hole(1, (0.0, 0.0, 90.0), 20.0, diameter_mm=8.0))
     ),
     "rod-cross-and-axial-hole": PosedPart(
         **_ROD,
         holes=(
             _CROSS_X,
-            _hole(2, (0.0, 0.0, 105.0), 30.0, full=False, entry=Face.TOP, diameter_mm=8.0),
+            cut_hole(2, (0.0, 0.0, 105.0), 30.0, full=False, entry=Face.TOP, diameter_mm=8.0),
         ),
     ),
     "disc-cross-hole": PosedPart(
@@ -70,14 +57,14 @@ CASES = {
         center_mm=(0.0, 0.0, 25.0),
         extents_mm=(50.0, 20.0, 50.0),
         axis=1,
-        holes=(_hole(2, (0.0, 0.0, 25.0), 50.0, diameter_mm=12.0),),
+        holes=(cut_hole(2, (0.0, 0.0, 25.0), 50.0, diameter_mm=12.0),),
     ),
     "rod-blind-cross-hole-off-centre": PosedPart(
         **_ROD,
-        holes=(_hole(1, (3.0, 5.0, 30.0), 10.0, full=False, entry=Face.LEFT, diameter_mm=6.0),),
+        holes=(cut_hole(1, (3.0, 5.0, 30.0), 10.0, full=False, entry=Face.LEFT, diameter_mm=6.0),),
     ),
     "rod-crossing-cross-holes": PosedPart(  # two cross holes at one height: boxes overlap
-        **_ROD, holes=(_CROSS_X, _hole(1, (0.0, 0.0, 40.0), 20.0, diameter_mm=6.0))
+        **_ROD, holes=(_CROSS_X, cut_hole(1, (0.0, 0.0, 40.0), 20.0, diameter_mm=6.0))
     ),
     "disc-two-axial-holes": PosedPart(
         name="Disc2",
@@ -87,8 +74,8 @@ CASES = {
         extents_mm=(50.0, 20.0, 50.0),
         axis=1,
         holes=(
-            _hole(1, (12.5, 0.0, 25.0), 20.0, diameter_mm=5.0),
-            _hole(1, (-12.5, 0.0, 25.0), 20.0, diameter_mm=5.0),
+            cut_hole(1, (12.5, 0.0, 25.0), 20.0, diameter_mm=5.0),
+            cut_hole(1, (-12.5, 0.0, 25.0), 20.0, diameter_mm=5.0),
         ),
     ),
     "cuboid-overlapping-boxes": PosedPart(
@@ -98,9 +85,9 @@ CASES = {
         center_mm=(0.0, 0.0, 20.0),
         extents_mm=(100.0, 60.0, 40.0),
         holes=(
-            _hole(0, (0.0, 0.0, 20.0), 100.0, diameter_mm=8.0),
-            _hole(2, (0.0, 2.0, 20.0), 40.0, diameter_mm=8.0),
-            _hole(1, (30.0, 0.0, 25.0), 60.0, section_mm=(10.0, 6.0)),
+            cut_hole(0, (0.0, 0.0, 20.0), 100.0, diameter_mm=8.0),
+            cut_hole(2, (0.0, 2.0, 20.0), 40.0, diameter_mm=8.0),
+            cut_hole(1, (30.0, 0.0, 25.0), 60.0, section_mm=(10.0, 6.0)),
         ),
     ),
 }

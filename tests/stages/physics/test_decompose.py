@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from manifold3d import Manifold, OpType
+from parts import cut_hole
 from scipy.spatial import ConvexHull
 
 from prompt2craft.model.assembly import HoleCut, PosedPart
@@ -26,20 +27,6 @@ TEMPLATE_PARTS = {
 }
 
 
-def _hole(axis: int, centre, length: float, *, full: bool = True, entry=None, **size) -> HoleCut:
-    faces = {0: Face.BACK, 1: Face.RIGHT, 2: Face.BOTTOM}
-    return HoleCut(
-        name=f"Hole_{axis}_{centre}",
-        axis=axis,
-        full=full,
-        entry_face=entry or faces[axis],
-        center_mm=centre,
-        length_mm=length,
-        inserted_part="Peg_1",
-        **size,
-    )
-
-
 def _hand_made() -> dict[str, PosedPart]:
     rect_half = PosedPart(  # a 12 x 8 rectangular blind hole from the top, 15 deep
         name="RectHalf",
@@ -47,7 +34,9 @@ def _hand_made() -> dict[str, PosedPart]:
         shape="cuboid",
         center_mm=(0.0, 0.0, 15.0),
         extents_mm=(60.0, 40.0, 30.0),
-        holes=(_hole(2, (5.0, -4.0, 22.5), 15.0, full=False, entry=Face.TOP, section_mm=(12, 8)),),
+        holes=(
+            cut_hole(2, (5.0, -4.0, 22.5), 15.0, full=False, entry=Face.TOP, section_mm=(12, 8)),
+        ),
     )
     two_axes = PosedPart(  # a through hole along X and a blind hole along Z, apart
         name="TwoAxes",
@@ -56,8 +45,8 @@ def _hand_made() -> dict[str, PosedPart]:
         center_mm=(0.0, 0.0, 20.0),
         extents_mm=(100.0, 60.0, 40.0),
         holes=(
-            _hole(0, (0.0, 15.0, 30.0), 100.0, diameter_mm=8.0),
-            _hole(2, (-25.0, -15.0, 10.0), 20.0, full=False, diameter_mm=10.0),
+            cut_hole(0, (0.0, 15.0, 30.0), 100.0, diameter_mm=8.0),
+            cut_hole(2, (-25.0, -15.0, 10.0), 20.0, full=False, diameter_mm=10.0),
         ),
     )
     offset_cube = PosedPart(  # a through hole along Y at FRONT (+e/4) and HIGH (+e/4)
@@ -66,7 +55,7 @@ def _hand_made() -> dict[str, PosedPart]:
         shape="cuboid",
         center_mm=(0.0, 0.0, 20.0),
         extents_mm=(40.0, 40.0, 40.0),
-        holes=(_hole(1, (10.0, 0.0, 30.0), 40.0, diameter_mm=11.0),),
+        holes=(cut_hole(1, (10.0, 0.0, 30.0), 40.0, diameter_mm=11.0),),
     )
     disc = PosedPart(  # an off-centre (FRONT) hole along the disc's own axis
         name="OffCentreDisc",
@@ -75,7 +64,7 @@ def _hand_made() -> dict[str, PosedPart]:
         center_mm=(0.0, 0.0, 25.0),
         extents_mm=(50.0, 20.0, 50.0),
         axis=1,
-        holes=(_hole(1, (12.5, 0.0, 25.0), 20.0, diameter_mm=11.0),),
+        holes=(cut_hole(1, (12.5, 0.0, 25.0), 20.0, diameter_mm=11.0),),
     )
     half_rod = PosedPart(  # a blind hole along a rod's own X axis (phase differs on X)
         name="HalfRodX",
@@ -84,7 +73,7 @@ def _hand_made() -> dict[str, PosedPart]:
         center_mm=(0.0, 0.0, 15.0),
         extents_mm=(60.0, 30.0, 30.0),
         axis=0,
-        holes=(_hole(0, (15.0, 0.0, 15.0), 30.0, full=False, entry=Face.FRONT, diameter_mm=9),),
+        holes=(cut_hole(0, (15.0, 0.0, 15.0), 30.0, full=False, entry=Face.FRONT, diameter_mm=9),),
     )
     return {part.name: part for part in (rect_half, two_axes, offset_cube, disc, half_rod)}
 
@@ -284,7 +273,7 @@ def test_a_centred_axial_hole_gives_quadrilateral_prisms(decomposed) -> None:
 
 def test_other_segment_counts_match_the_kernel() -> None:
     part = _hand_made()["HalfRodX"].model_copy(
-        update={"holes": (_hole(0, (0.0, 3.0, 15.0), 60.0, diameter_mm=9),)}
+        update={"holes": (cut_hole(0, (0.0, 3.0, 15.0), 60.0, diameter_mm=9),)}
     )
     for segments in (9, 18, 32):
         union = Manifold.batch_boolean(
@@ -305,7 +294,7 @@ def test_only_a_part_without_holes_is_refused() -> None:
     with pytest.raises(ValueError, match="no holes"):
         convex_pieces(plain)
     across = _hand_made()["OffCentreDisc"].model_copy(
-        update={"holes": (_hole(2, (0.0, 0.0, 25.0), 50.0, diameter_mm=5.0),)}
+        update={"holes": (cut_hole(2, (0.0, 0.0, 25.0), 50.0, diameter_mm=5.0),)}
     )
     assert decomposable(across) is None
     for _, part, _ in CASES:

@@ -16,6 +16,7 @@ from typing import Any
 
 import pytest
 from paths import REPO
+from plans import template_parts as template
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError, RegistryError
@@ -27,10 +28,6 @@ from prompt2craft.stages.physics.simulation import Simulation
 from prompt2craft.stages.physics.stage import run_function_test
 
 CATEGORIES = sorted(p2c.categories.names())
-
-
-def template(name: str) -> list[dict[str, Any]]:
-    return json.loads(p2c.get_category(name).template_json())
 
 
 def assembly_of(parts: list[dict[str, Any]]) -> Assembly:

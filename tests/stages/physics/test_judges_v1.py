@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 from parts import box, rod
+from plans import template_parts as template
 
 import prompt2craft as p2c
 from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut
@@ -33,10 +34,6 @@ def planned(parts: list[dict[str, Any]]) -> Assembly:
     assert position.ok, position.report
     assert position.assembly is not None
     return position.assembly
-
-
-def template(name: str) -> list[dict[str, Any]]:
-    return json.loads(p2c.get_category(name).template_json())
 
 
 def codes(test: Any, assembly: Assembly, **options: Any) -> list[str]:

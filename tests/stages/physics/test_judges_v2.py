@@ -4,12 +4,13 @@ code fires; runs are deterministic; registering v2 changes no unversioned name."
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
 import pytest
 from paths import REPO
+from plans import judged
+from plans import template_parts as template
 
 import prompt2craft as p2c
 from prompt2craft.stages.physics.functions.base import function_tests
@@ -18,17 +19,6 @@ from prompt2craft.stages.physics.functions.rolling_v2 import RollingPathTest
 CATEGORIES = sorted(p2c.categories.names())
 CENTRED_UNDER = {"contact_type": "Surface", "type": "FIXED", "to_face": "TOP",
                  "align_x": "CENTER", "align_y": "CENTER"}  # fmt: skip
-
-
-def template(name: str) -> list[dict[str, Any]]:
-    return json.loads(p2c.get_category(name).template_json())
-
-
-def judged(parts: list[dict[str, Any]] | str, test: Any, seed: int = 0) -> p2c.FunctionResult:
-    answer = parts if isinstance(parts, str) else json.dumps(parts)
-    verdict = p2c.judge(answer, function_test=test, seed=seed)
-    assert verdict.function_result is not None, verdict.reports
-    return verdict.function_result
 
 
 def codes(parts: list[dict[str, Any]], test: Any) -> list[str]:

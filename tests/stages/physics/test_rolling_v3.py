@@ -5,10 +5,11 @@ new failure code fires; runs are deterministic; the unversioned ``rolling`` is s
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import pytest
+from plans import judged
+from plans import template_parts as template
 
 import prompt2craft as p2c
 from prompt2craft.llm.offline.planner import TemplatePlanner
@@ -16,17 +17,6 @@ from prompt2craft.model.exchange import LLMRequest
 from prompt2craft.stages.physics.functions.base import function_tests
 
 WHEELED = ["bus", "scooter", "skateboard", "truck"]
-
-
-def template(name: str) -> list[dict[str, Any]]:
-    return json.loads(p2c.get_category(name).template_json())
-
-
-def judged(parts: list[dict[str, Any]] | str, test: Any, seed: int = 0) -> p2c.FunctionResult:
-    answer = parts if isinstance(parts, str) else json.dumps(parts)
-    verdict = p2c.judge(answer, function_test=test, seed=seed)
-    assert verdict.function_result is not None, verdict.reports
-    return verdict.function_result
 
 
 # ---------------------------------------------------------------- adversarial crafts

@@ -9,6 +9,7 @@ import json
 from typing import Any
 
 import pytest
+from plans import template_parts as template
 
 import prompt2craft as p2c
 from prompt2craft.llm import get_backend
@@ -16,10 +17,6 @@ from prompt2craft.model.exchange import LLMRequest
 from prompt2craft.stages.physics.functions.base import function_tests
 
 CENTRED = {"align_x": "CENTER", "align_y": "CENTER"}
-
-
-def template(name: str) -> list[dict[str, Any]]:
-    return json.loads(p2c.get_category(name).template_json())
 
 
 def under(to_part: str, face: str = "TOP", **align: str) -> dict[str, Any]:

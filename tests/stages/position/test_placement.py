@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import copy
-import json
 
 import pytest
+from plans import template_parts as template
 
 import prompt2craft as p2c
 from prompt2craft.errors import ConfigurationError
@@ -15,10 +15,6 @@ from prompt2craft.stages.position.placement import PlacementSettings, place
 from prompt2craft.stages.position.stage import check_position
 
 CATEGORIES = sorted(p2c.categories.names())
-
-
-def template(name: str) -> list[dict]:
-    return json.loads(p2c.get_category(name).template_json())
 
 
 def placed(parts: list[dict], **settings: float) -> Assembly:
