@@ -1,5 +1,11 @@
 """A loopback OpenAI-compatible chat-completions server (stdlib only) for LLM backend tests.
 
+It also speaks the native protocols of the other providers docs/llm-backends.md names, chosen by
+the request's path (any prefix): Anthropic's ``…/v1/messages``, Gemini's
+``…/models/MODEL:generateContent`` and Ollama's ``…/api/generate`` / ``…/api/chat`` (and
+``…/api/show``, answered ``{}`` without using the script), so ``anthropic/…``, ``gemini/…`` and
+``ollama/…`` models can be pointed at it with ``api_base``.
+
 Use the fixtures by importing them into a test module or conftest (their names, as requested by
 tests, are ``loopback_server``, ``loopback_llm`` and ``forbid_network_llm``)::
 
@@ -195,6 +201,9 @@ def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
             self._send(404, {"error": {"message": "only POST /chat/completions", "type": "x"}})
 
         def do_POST(self) -> None:
+            if self.path.split("?")[0].endswith("/api/show"):  # Ollama's model info lookup
+                self._send(200, {})
+                return
             length = int(self.headers.get("Content-Length") or 0)
             raw = self.rfile.read(length) if length else b""
             try:
@@ -221,6 +230,10 @@ def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
             if reply.status != 200:
                 error = {"message": reply.error_message, "type": "scripted", "code": reply.status}
                 self._send(reply.status, {"error": error}, headers)
+                return
+            dialect = _dialect(self.path)
+            if dialect != "openai":
+                self._send(200, _native_answer(dialect, reply), headers)
                 return
             answer = {
                 "id": f"chatcmpl-loopback-{len(server.requests)}",
@@ -254,6 +267,66 @@ def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
                 pass
 
     return Handler
+
+
+def _dialect(path: str) -> str:
+    """Which provider's protocol a request path speaks (``openai`` unless it is another's)."""
+    path = path.split("?")[0]
+    if path.endswith("/messages"):
+        return "anthropic"
+    if path.endswith(":generateContent"):
+        return "gemini"
+    if path.endswith(("/api/generate", "/api/chat")):
+        return "ollama_chat" if path.endswith("/api/chat") else "ollama"
+    return "openai"
+
+
+def _native_answer(dialect: str, reply: Reply) -> dict[str, Any]:
+    """A 200 answer in the provider's own protocol, with the reply's text and usage."""
+    usage = reply.usage if reply.usage is not None else DEFAULT_USAGE
+    prompt, completion = usage.get("prompt_tokens", 0), usage.get("completion_tokens", 0)
+    text = reply.text or ""
+    stop = reply.finish_reason or "stop"
+    if dialect == "anthropic":
+        return {
+            "id": "msg_loopback",
+            "type": "message",
+            "role": "assistant",
+            "model": reply.model,
+            "content": [{"type": "text", "text": text}],
+            "stop_reason": {"stop": "end_turn", "length": "max_tokens"}.get(stop, stop),
+            "stop_sequence": None,
+            "usage": {"input_tokens": prompt, "output_tokens": completion},
+        }
+    if dialect == "gemini":
+        return {
+            "candidates": [
+                {
+                    "content": {"parts": [{"text": text}], "role": "model"},
+                    "finishReason": {"stop": "STOP", "length": "MAX_TOKENS"}.get(stop, stop),
+                    "index": 0,
+                }
+            ],
+            "usageMetadata": {
+                "promptTokenCount": prompt,
+                "candidatesTokenCount": completion,
+                "totalTokenCount": prompt + completion,
+            },
+            "modelVersion": reply.model,
+        }
+    answer: dict[str, Any] = {
+        "model": reply.model,
+        "created_at": "2025-01-01T00:00:00Z",
+        "done": True,
+        "done_reason": stop,
+        "prompt_eval_count": prompt,
+        "eval_count": completion,
+    }
+    if dialect == "ollama_chat":
+        answer["message"] = {"role": "assistant", "content": text}
+    else:
+        answer["response"] = text
+    return answer
 
 
 @pytest.fixture(scope="module", name="loopback_server")

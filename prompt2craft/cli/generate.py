@@ -60,6 +60,7 @@ def generate_json(result: CraftResult, out: str) -> dict[str, Any]:
                 "judge_s": round(a.judge_s, 4),
                 "usage": a.response.usage,
                 "cost_usd": a.response.cost_usd,
+                "structured_output": a.response.structured_output,
             }
             for a in result.attempts
         ],

@@ -31,6 +31,12 @@ from prompt2craft.llm.redact import (
     remember_secret,
 )
 from prompt2craft.llm.retry import RetryPolicy, retry_after
+from prompt2craft.llm.structured import (
+    STRUCTURED_OUTPUT_MODES,
+    is_schema_refusal,
+    plan_response_format,
+    supports_response_schema,
+)
 from prompt2craft.llm.transport import TryLimits
 from prompt2craft.model.exchange import FinishReason, LLMRequest, LLMResponse
 
@@ -82,6 +88,7 @@ _DEFAULTS: dict[str, Any] = {
     "temperature": None,
     "reasoning_effort": None,
     "send_seed": False,
+    "structured_output": "auto",
     "params": None,
 }
 
@@ -116,6 +123,14 @@ _ENV_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _litellm: Any = None
 _import_lock = threading.Lock()
 
+_LOCAL_ONLY_ENV: dict[str, str] = {
+    "LITELLM_LOCAL_MODEL_COST_MAP": "True",  # the price table, read at import
+    "LITELLM_LOCAL_ANTHROPIC_BETA_HEADERS": "True",  # anthropic/: beta headers, at each call
+    "LITELLM_OFFLINE_MODE": "true",  # every other catalog or tokenizer litellm fetches itself
+}
+"""Set (unless already set) before litellm's first import: litellm then reads its bundled
+copies instead of fetching them from GitHub, Hugging Face, the ECB, … at import or call time."""
+
 
 def _load_litellm() -> Any:
     """Import litellm once (a few seconds), offline, quiet, with key redaction on its loggers."""
@@ -124,8 +139,11 @@ def _load_litellm() -> Any:
         return _litellm
     with _import_lock:
         if _litellm is None:
-            # read the model cost map from the installed package, never from the network
-            os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+            # nothing but the provider is ever asked: litellm's own fetches read its bundled
+            # copies (a value the user set wins; docs/llm-backends.md, "No network but the
+            # provider's")
+            for variable, value in _LOCAL_ONLY_ENV.items():
+                os.environ.setdefault(variable, value)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # pydantic warnings at import
                 import litellm
@@ -168,6 +186,10 @@ class LiteLLMBackend:
         reasoning_effort: One of ``REASONING_EFFORTS`` for reasoning models (None: default).
         send_seed: Send the request's ``sampling_seed`` as ``seed`` (where the provider supports
             it): the run's seed, varied per sample and attempt.
+        structured_output: ``"auto"``: send the plan's JSON Schema as ``response_format`` when
+            litellm's local model table says the model supports a response schema (a provider
+            that refuses it gets the request again without it, once per backend); ``"off"``:
+            never. ``LLMResponse.structured_output`` records whether it was sent.
         params: Further litellm arguments, passed unchanged (``top_p``, ``response_format``,
             ``drop_params``, ...).
 
@@ -194,6 +216,7 @@ class LiteLLMBackend:
         temperature: float | None = None,
         reasoning_effort: str | None = None,
         send_seed: bool = False,
+        structured_output: str = "auto",
         params: dict[str, Any] | None = None,
     ) -> None:
         if not isinstance(model, str) or not model.strip() or any(c.isspace() for c in model):
@@ -251,8 +274,17 @@ class LiteLLMBackend:
         if not isinstance(send_seed, bool):
             raise ConfigurationError(f"litellm send_seed must be True or False; got {send_seed!r}")
         self.send_seed = send_seed
+        if structured_output not in STRUCTURED_OUTPUT_MODES:
+            raise ConfigurationError(
+                f"litellm structured_output must be 'auto' (send the plan's JSON Schema as "
+                f"response_format where litellm says the model supports it) or 'off' (never); "
+                f"got {structured_output!r}"
+            )
+        self.structured_output = structured_output
         self.params = self._check_params(params)
         self._resolved_model: str | None = None
+        self._schema_supported: bool | None = None  # litellm's answer, asked once
+        self._schema_refused = False  # the provider refused the schema once: not sent again
 
     def _check_params(self, params: dict[str, Any] | None) -> dict[str, Any]:
         if params is None:
@@ -319,7 +351,7 @@ class LiteLLMBackend:
         key = self._before_call()
         litellm = _load_litellm()
         kwargs = self._prepare(request, litellm, key)
-        attempts = _Attempts(self, litellm)
+        attempts = _Attempts(self, litellm, kwargs)
         while True:
             limits = attempts.next_try()
             client = self._client(limits, kwargs, asynchronous=False)
@@ -341,7 +373,7 @@ class LiteLLMBackend:
         key = self._before_call()
         litellm = _litellm if _litellm is not None else await asyncio.to_thread(_load_litellm)
         kwargs = self._prepare(request, litellm, key)
-        attempts = _Attempts(self, litellm)
+        attempts = _Attempts(self, litellm, kwargs)
         while True:
             limits = attempts.next_try()
             client = self._client(limits, kwargs, asynchronous=True)
@@ -371,7 +403,7 @@ class LiteLLMBackend:
             LLMAuthenticationError: ``api_key_env`` names an unset variable, or the provider
                 needs a key and none is set.
         """
-        check_network_llm(self.model, self.api_base)
+        check_network_llm(self.model, self._sent_to())
         key = self._key()
         if key is None and self.api_base is None and "/" in self.model:
             variables = _KEY_VARIABLES.get(self.model.partition("/")[0], ())
@@ -381,6 +413,15 @@ class LiteLLMBackend:
                     f"give api_key_env=NAME of the variable holding it (nothing was sent)"
                 )
         return key
+
+    def _sent_to(self) -> str | None:
+        """The base URL the guard judges: ``api_base``, else ``OPENAI_BASE_URL`` for an
+        ``openai/`` model (``_client`` sends there), else None (the provider's cloud)."""
+        if self.api_base is not None:
+            return self.api_base
+        if self.model.startswith("openai/"):
+            return os.environ.get("OPENAI_BASE_URL") or None
+        return None
 
     def _per_try(self, limits: TryLimits, client: Any) -> dict[str, Any]:
         """litellm's arguments that change per try: the time left, and our client."""
@@ -434,7 +475,17 @@ class LiteLLMBackend:
         if self.send_seed and request.sampling_seed is not None:
             kwargs["seed"] = request.sampling_seed
         kwargs.update(copy.deepcopy(self.params))
+        if "response_format" not in kwargs and self._sends_schema(litellm, model):
+            kwargs["response_format"] = plan_response_format()
         return kwargs
+
+    def _sends_schema(self, litellm: Any, model: str) -> bool:
+        """Whether this call carries the plan's schema (``structured_output``, litellm's check)."""
+        if self.structured_output == "off" or self._schema_refused:
+            return False
+        if self._schema_supported is None:
+            self._schema_supported = supports_response_schema(litellm, model)
+        return self._schema_supported
 
     def _litellm_model(self, litellm: Any) -> str:
         if self._resolved_model is None:
@@ -462,6 +513,7 @@ class LiteLLMBackend:
         return None
 
     def _response(self, raw: Any, attempts: _Attempts, litellm: Any) -> LLMResponse:
+        """The answer of the try that succeeded, as an ``LLMResponse``."""
         try:
             choices = _get(raw, "choices") or []
             choice = choices[0] if choices else None
@@ -487,6 +539,7 @@ class LiteLLMBackend:
             cost_usd=_cost(litellm, raw),
             cached=False,
             retries=attempts.failures,
+            structured_output=attempts.schema_sent,
         )
 
     # ------------------------------------------------------------------ retries and errors
@@ -529,9 +582,13 @@ class LiteLLMBackend:
 class _Attempts:
     """The retry state of one call, shared by ``complete`` and ``acomplete``."""
 
-    def __init__(self, backend: LiteLLMBackend, litellm: Any) -> None:
+    def __init__(self, backend: LiteLLMBackend, litellm: Any, kwargs: dict[str, Any]) -> None:
         self.backend = backend
         self.litellm = litellm
+        self.kwargs = kwargs  # the call's litellm arguments (a schema refusal drops one)
+        self.schema_sent = kwargs.get("response_format") is not None and (
+            "response_format" not in backend.params
+        )
         self.policy = backend.retry_policy
         self.failures = 0
         self.start = time.perf_counter()
@@ -560,6 +617,8 @@ class _Attempts:
             status = None
         else:
             kind, status = classify(error, self.litellm)
+        if kind == "bad_request" and self.schema_sent and is_schema_refusal(message_of(error)):
+            return self._without_schema(error)
         local_refused = (
             kind == "connection"
             and limits is not None
@@ -584,6 +643,24 @@ class _Attempts:
         elif kind == "timeout" and time.monotonic() >= self.deadline - 0.05:
             kind = "deadline"
         return backend._error(kind, error, self.failures, status, detail)
+
+    def _without_schema(self, error: BaseException) -> float | LLMError:
+        """The provider refused the plan's schema: try again at once without it (this call
+        and the backend's later ones), unless the deadline has passed."""
+        backend = self.backend
+        self.kwargs.pop("response_format", None)
+        self.schema_sent = False
+        backend._schema_refused = True
+        logger.warning(
+            "%s: the provider refused the plan's JSON Schema as response_format (%s); sending "
+            'without it from now on. Set structured_output = "off" (--structured-output off) '
+            "to skip the refused request",
+            backend._where(),
+            redact(message_of(error))[:300],
+        )
+        if time.monotonic() < self.deadline - 0.05:
+            return 0.0
+        return backend._error("deadline", error, self.failures, None, None)
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -6,9 +6,17 @@ from typing import Any
 
 from prompt2craft.errors import ConfigurationError
 
-LITELLM_ONLY = ("api_base", "api_key_env", "reasoning_effort", "timeout_s", "deadline_s")
+LITELLM_ONLY = (
+    "api_base",
+    "api_key_env",
+    "reasoning_effort",
+    "timeout_s",
+    "deadline_s",
+    "structured_output",
+)
 """Options that only a litellm model takes (``--api-base``, ``--api-key-env``,
-``--reasoning-effort``, ``--timeout`` = ``timeout_s``, ``--deadline`` = ``deadline_s``)."""
+``--reasoning-effort``, ``--timeout`` = ``timeout_s``, ``--deadline`` = ``deadline_s``,
+``--structured-output``)."""
 
 
 def backend_spec(
@@ -23,6 +31,7 @@ def backend_spec(
     configured: dict[str, Any] | None = None,
     timeout_s: float | None = None,
     deadline_s: float | None = None,
+    structured_output: str | None = None,
 ) -> dict[str, Any] | None:
     """The backend spec that the backend options name, or None when they name none.
 
@@ -31,7 +40,8 @@ def backend_spec(
     name with ``api_base``), ``backend`` a registered backend name (``offline``, ``replay`` with
     ``responses``). ``temperature`` alone changes the ``configured`` backend (a config's, or the
     offline planner's). ``timeout_s`` (one try) and ``deadline_s`` (the whole call, retries
-    included) are wall-clock limits of a litellm model (None: its defaults).
+    included) are wall-clock limits of a litellm model (None: its defaults);
+    ``structured_output`` (``auto`` / ``off``) whether it gets the plan's JSON Schema.
 
     Raises:
         ConfigurationError: both ``llm`` and ``backend``; a litellm-only option without ``llm``;
@@ -48,6 +58,7 @@ def backend_spec(
         "reasoning_effort": reasoning_effort,
         "timeout_s": timeout_s,
         "deadline_s": deadline_s,
+        "structured_output": structured_output,
     }
     spec: dict[str, Any] | None = None
     if llm:
@@ -65,8 +76,8 @@ def backend_spec(
             spec["path"] = responses
     elif any(litellm_options.values()):
         raise ConfigurationError(
-            "--api-base, --api-key-env, --reasoning-effort, --timeout and --deadline need "
-            "--llm MODEL"
+            "--api-base, --api-key-env, --reasoning-effort, --structured-output, --timeout "
+            "and --deadline need --llm MODEL"
         )
     if responses and (spec is None or "path" not in spec):
         raise ConfigurationError("--responses FILE_OR_DIR goes with --backend replay")

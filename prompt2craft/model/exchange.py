@@ -60,6 +60,9 @@ class LLMResponse(BaseModel):
         cost_usd: Cost of the call in US dollars where the provider's price is known, else None.
         cached: True when the answer came from a cache, not from the backend.
         retries: How many times the call was retried (429 / 5xx / timeouts).
+        structured_output: True when the request carried the plan's JSON Schema as
+            ``response_format`` (the litellm backend's ``structured_output``), on the try that
+            answered; False for every other backend.
     """
 
     model_config = ConfigDict(frozen=True)
@@ -72,3 +75,4 @@ class LLMResponse(BaseModel):
     cost_usd: float | None = None
     cached: bool = False
     retries: int = 0
+    structured_output: bool = False
