@@ -1,9 +1,12 @@
 """Feedback an LLM can act on (issue 21): for every failure code of ``docs/failure-codes.md`` that
-a plan can trigger, the real stage's message names the parts affected and says how to fix it.
+a plan can trigger, the feedback ``Prompt.with_feedback`` sends names the parts affected, says how
+to fix it (or what would pass) and quotes no other category's template parts; the doc lists every
+code ``prompt2craft/`` emits (literals and f-strings), and nothing else.
 
 Each code is triggered through the stage that emits it (the format stage, placement and the
-position validators, the physics stage), on a small plan built from a category's template or, for
-the position validators that placement never feeds such a layout, on a hand-made assembly. The
+position validators, the physics stage under the function test version that emits it), on a
+small plan built from a category's template or, where no plan gives that layout (the position
+validators placement never feeds it, a few physics verdicts), on a hand-made assembly. The
 codes no plan can trigger (the LLM stage's, the provider errors) are listed in ``EXCLUDED`` with
 the reason. Also: the re-prompt's example is in the category's own terms (a bus gets bus parts),
 ``position.inconsistent_cycle`` lists every connection of the loop with its millimetres, and
@@ -13,6 +16,7 @@ the reason. Also: the re-prompt's example is in the category's own terms (a bus 
 
 from __future__ import annotations
 
+import ast
 import copy
 import json
 import re
@@ -25,16 +29,18 @@ from typing import Any
 import pytest
 from parts import box, position_context, rod
 from paths import REPO
-from plans import colliding, stuck, template_parts
+from plans import colliding, judged, stuck, template_parts
 
 import prompt2craft as p2c
 from prompt2craft.cli import main
-from prompt2craft.model.assembly import Assembly, AssemblyConnection
+from prompt2craft.model.assembly import Assembly, AssemblyConnection, HoleCut
 from prompt2craft.model.plan import ContactType, CraftPlan, Face
 from prompt2craft.model.reports import Failure, StageReport
 from prompt2craft.prompt.build import build_prompt
 from prompt2craft.stages.format.limits import ParseLimits
 from prompt2craft.stages.format.parse import parse_plan
+from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome
+from prompt2craft.stages.physics.simulation import Simulation
 from prompt2craft.stages.position.clearance import ClearanceCheck
 from prompt2craft.stages.position.contacts import ContactsCheck
 
@@ -48,7 +54,8 @@ STRICT = tomllib.loads((REPO / "configs" / "strict.toml").read_text(encoding="ut
 
 FIX = re.compile(
     r"\b(use|output|give|change|remove|rename|set|move|write|add|insert|connect|choose|put|"
-    r"keep|make|let|replace|name|pass|check|correct|lengthen|shorten|widen|lower|raise)\b|"
+    r"keep|make|let|replace|name|pass|check|correct|lengthen|shorten|widen|lower|raise|"
+    r"attach|fix|turn|spread|stand|mount)\b|"
     r"at (least|most)|\bmust (be|lie)\b",
     re.IGNORECASE,
 )
@@ -88,8 +95,9 @@ def doc_codes() -> list[str]:
 
 # ------------------------------------------------------------------------------ the triggers
 
-Trigger = Callable[[], tuple[list[Failure], list[str]]]
-"""A code's trigger: the failures the real stage gives, and the part names they must name."""
+Trigger = Callable[[], tuple[Any, ...]]
+"""A code's trigger: the failures the real stage gives, the part names they must name and,
+optionally, the category the plan was asked for (else ``category_of`` the names)."""
 
 
 def fmt(answer: Any, names: list[str], **limits: int) -> tuple[list[Failure], list[str]]:
@@ -203,6 +211,261 @@ def _model_error() -> tuple[list[Failure], list[str]]:
     return list(result.report.failures), []
 
 
+# ------------------------------------------------------------------ physics: crafts of their own
+# Each is the craft of the code's own test in tests/stages/physics (named there), judged by the
+# function test version that emits the code.
+
+CENTRED_UNDER = {"contact_type": "Surface", "type": "FIXED", "to_face": "TOP",
+                 "align_x": "CENTER", "align_y": "CENTER"}  # fmt: skip
+
+
+def function_failures(
+    parts: list[dict[str, Any]], test: Any, names: list[str] | None = None
+) -> tuple[list[Failure], list[str], str]:
+    """The physics failures of a plan that passes format and position, the part names the
+    message must name (``names``, else every part of the plan) and the plan's category."""
+    result = judged(parts, test)
+    every = [part["Name"] for part in parts]
+    return list(result.report.failures), names or every, category_of(every)
+
+
+def simulated(test: Any, assembly: Assembly, category: str) -> tuple[list[Failure], list[str], str]:
+    """The physics failures of a hand-made assembly (a layout no plan gives)."""
+    result = p2c.run_function_test(test, assembly)
+    return list(result.report.failures), [part.name for part in assembly], category
+
+
+def _joint(part: str, to_part: str, *, fixed: bool = True, kind: Any = None) -> Any:
+    return AssemblyConnection(
+        part=part, to_part=to_part, contact_type=kind or ContactType.SURFACE, fixed=fixed
+    )
+
+
+class _Kick(FunctionTest):
+    """Kicks the tabletop with 1e15 N: the simulation diverges (test_function_tests.py)."""
+
+    name = "kick"
+    duration_s = 0.5
+
+    def before_step(self, sim: Simulation, rng: Any) -> None:
+        sim.apply_force("Tabletop_1", (1e15, 0.0, 1e15))
+
+    def evaluate(self, sim: Simulation) -> Outcome:
+        return Outcome(ok=True)
+
+
+def _swerve() -> FunctionTest:
+    """``rolling.v2`` with a yaw couple on the pushed part, left, right, left again
+    (test_judges_v2.py)."""
+    from prompt2craft.stages.physics.functions.rolling_v2 import RollingPathTest
+
+    class Swerve(RollingPathTest):
+        def before_step(self, sim: Any, rng: Any) -> None:
+            super().before_step(sim, rng)
+            t = sim.time_s
+            turn = (
+                1.0 if 0.2 <= t < 0.7 else -1.0 if 0.7 <= t < 1.7 else 1.0 if 1.7 <= t < 2.2 else 0
+            )
+            if turn:
+                centre = sim.body_position(self.pushed)
+                for side in (1.0, -1.0):
+                    force = (0.0, side * turn * 200.0, 0.0)
+                    sim.apply_force(self.pushed, force, (centre[0] + side, centre[1], centre[2]))
+
+    return Swerve()
+
+
+def _unstable() -> tuple[list[Failure], list[str]]:
+    """A divergence is not laid at any part's door: the message names none (it says what to
+    check instead)."""
+    failures, _, category = function_failures(template_parts("table"), _Kick())
+    return failures, [], category
+
+
+def _skid_cart() -> Assembly:
+    """Two free wheels on a fixed axle under the front and a skid under the rear, off the centre
+    line: it drags the cart round toward its side (test_judges_v1.py, ``skid_cart``)."""
+    wheels = []
+    for name, y in (("Wheel_1", 90.0), ("Wheel_2", -90.0)):
+        hole = HoleCut(name="Hole_1", axis=1, full=True, entry_face=Face.LEFT,
+                       center_mm=(0, y, 25), length_mm=20, diameter_mm=11,
+                       inserted_part="Axle_1")  # fmt: skip
+        wheels.append(rod(name, (0, y, 25), 50, 20, 1, holes=(hole,), exec_function=True))
+    parts = (
+        box("Chassis_1", (0, 0, 40), (160, 160, 20)),
+        rod("Axle_1", (0, 0, 25), 10, 200, 1),
+        *wheels,
+        box("Skid_1", (-70, 56.0, 15), (20, 20, 30)),
+    )
+    inserted = ContactType.INSERTED
+    connections = (
+        _joint("Axle_1", "Chassis_1"),
+        _joint("Axle_1", "Wheel_1", fixed=False, kind=inserted),
+        _joint("Axle_1", "Wheel_2", fixed=False, kind=inserted),
+        _joint("Skid_1", "Chassis_1"),
+    )
+    return Assembly(parts=parts, connections=connections)
+
+
+def _across(name: str, obj: str, *connections: Any, wheel: bool = False) -> dict[str, Any]:
+    return {"Name": name, "Available_obj": obj, "Orientation": "LEFT_RIGHT", "Modifications": [],
+            "Connections": list(connections), "exec_function": wheel}  # fmt: skip
+
+
+def _spool() -> list[dict[str, Any]]:
+    """A can between two larger discs, all FIXED: it tumbles with its wheels (test_rolling_v3)."""
+
+    def glued(face: str) -> dict[str, Any]:
+        return {"to_part": "Body_1", "contact_type": "Surface", "type": "FIXED", "to_face": face,
+                "align_x": "CENTER", "align_z": "CENTER"}  # fmt: skip
+
+    return [
+        _across("Body_1", "can_d60_l120"),
+        _across("Wheel_1", "disc_d80_l20", glued("RIGHT"), wheel=True),
+        _across("Wheel_2", "disc_d80_l20", glued("LEFT"), wheel=True),
+    ]
+
+
+def _skid_bus() -> list[dict[str, Any]]:
+    """The bus with a skid under its body reaching the ground (test_judges_v2.py)."""
+    parts = template_parts("bus")
+    parts.append({"Name": "Skid_1", "Available_obj": "beam_120x15x15",
+                  "Orientation": [120, 15, 15],
+                  "Connections": [{"to_part": "Body_1", **CENTRED_UNDER}]})  # fmt: skip
+    return parts
+
+
+def _plank_dropped() -> Assembly:
+    """A loose plank 1.5 mm above a block: it falls while settling (test_judges_v1.py)."""
+    base = box("Base_1", (0, 0, 50), (100, 100, 100))
+    plank = box("Plank_1", (0, 0, 106.5), (100, 60, 10)).model_copy(update={"exec_function": True})
+    return Assembly(parts=(base, plank), connections=(_joint("Plank_1", "Base_1", fixed=False),))
+
+
+def _loose_shelf() -> list[dict[str, Any]]:
+    """The bookshelf with 'Shelf_2' held only by friction (NON_FIXED): it drops."""
+    parts = template_parts("bookshelf")
+    for connection in parts[3]["Connections"]:
+        connection["type"] = "NON_FIXED"
+    return parts
+
+
+def _hung_board() -> list[dict[str, Any]]:
+    """A board hung under a crossbar on two posts, touching neither (test_support_v3.py)."""
+    bar = {"Name": "Crossbar_1", "Available_obj": "beam_150x20x20", "Orientation": [20, 150, 20],
+           "Connections": [], "exec_function": False}  # fmt: skip
+    posts = [
+        {"Name": f"Post_{i}", "Available_obj": "beam_150x20x20", "Orientation": [20, 20, 150],
+         "Connections": [{**CENTRED_UNDER, "to_part": "Crossbar_1", "align_y": side}],
+         "exec_function": False}
+        for i, side in ((1, "LEFT"), (2, "RIGHT"))
+    ]  # fmt: skip
+    board = {"Name": "Board_1", "Available_obj": "board_100x100x10", "Orientation": [100, 100, 10],
+             "Connections": [{**CENTRED_UNDER, "to_part": "Crossbar_1"}],
+             "exec_function": True}  # fmt: skip
+    return [bar, *posts, board]
+
+
+def _plate_under_head() -> list[dict[str, Any]]:
+    """A flagged plate under the hammer's head: the head, covered, cannot strike; the handle
+    reaches the peg first (test_judges_v1.py)."""
+    parts = template_parts("hammer")
+    parts[0]["Modifications"] = []
+    parts[1]["Connections"] = [{"to_part": "Plate_1", **CENTRED_UNDER}]
+    plate = {"Name": "Plate_1", "Available_obj": "panel_150x120x10", "Orientation": [150, 120, 10],
+             "exec_function": True,
+             "Connections": [{"to_part": "Head_1", **CENTRED_UNDER}]}  # fmt: skip
+    return [plate, *parts]
+
+
+def _round_head(offset_mm: float) -> Assembly:
+    """A round head on a bar covering part of its underside: struck on its curved side
+    (test_judges_v1.py: 8 mm knocks the peg off, 13 mm jams it)."""
+    head = rod("Head_1", (0, 0, 215), 30, 100, 0).model_copy(update={"exec_function": True})
+    bar = box("Bar_1", (0, offset_mm - 15, 195), (100, 15, 10))
+    handle = box("Handle_1", (0, offset_mm - 15, 95), (20, 15, 190))
+    joints = (_joint("Bar_1", "Head_1"), _joint("Handle_1", "Bar_1"))
+    return Assembly(parts=(head, bar, handle), connections=joints)
+
+
+def _hammer(
+    *, handle: str = "rod_d20_l200", hole: str = "LOW_HIGH_HALF", fixed: str = "FIXED"
+) -> list[dict[str, Any]]:
+    """The hammer template's head on another handle, hole or connection type (test_hit_v3.py)."""
+    parts = template_parts("hammer")
+    parts[0]["Modifications"][0]["Align_z"] = hole
+    parts[1]["Available_obj"] = handle
+    parts[1]["Connections"][0]["type"] = fixed
+    return parts
+
+
+def _knob_on_stick() -> list[dict[str, Any]]:
+    """A 30 mm cube on the end of an upright stick (test_hit_v3.py)."""
+    return [
+        {"Name": "Handle_1", "Available_obj": "stick_250x10x10", "Orientation": [10, 10, 250],
+         "Connections": [], "exec_function": False},
+        {"Name": "Head_1", "Available_obj": "block_30x30x30", "Orientation": [30, 30, 30],
+         "Connections": [{"to_part": "Handle_1", **CENTRED_UNDER}], "exec_function": True},
+    ]  # fmt: skip
+
+
+def _capped_hammer() -> list[dict[str, Any]]:
+    """The hammer with a tile over its striking face (test_judges_v2.py)."""
+    parts = template_parts("hammer")
+    parts.append({"Name": "Cap_1", "Available_obj": "tile_50x50x10", "Orientation": [10, 50, 50],
+                  "Connections": [{"to_part": "Head_1", "contact_type": "Surface", "type": "FIXED",
+                                   "to_face": "BACK", "align_y": "CENTER",
+                                   "align_z": "CENTER"}]})  # fmt: skip
+    return parts
+
+
+_HEAD_ALONE = [{"Name": "Head_1", "Available_obj": "block_100x30x30", "Orientation": [100, 30, 30],
+                "Connections": [], "exec_function": True}]  # fmt: skip
+_BOARD = [{"Name": "Board_1", "Available_obj": "panel_250x150x15", "Orientation": [150, 250, 15],
+           "Connections": [], "exec_function": True}]  # fmt: skip
+_WHEELS = ["Wheel_1", "Wheel_2", "Wheel_3", "Wheel_4"]
+
+PHYSICS_TRIGGERS: dict[str, Trigger] = {
+    "physics.unstable": _unstable,
+    "physics.rolling.not_enough_distance": lambda: function_failures(
+        template_parts("truck"), {"type": "rolling.v1", "min_distance_m": 100.0}, _WHEELS
+    ),
+    "physics.rolling.veered": lambda: simulated("rolling.v1", _skid_cart(), "truck"),
+    "physics.rolling.dragged": lambda: function_failures(_skid_bus(), "rolling.v2", ["Skid_1"]),
+    "physics.rolling.swerved": lambda: function_failures(
+        template_parts("truck"), _swerve(), _WHEELS
+    ),
+    "physics.rolling.tipped": lambda: function_failures(
+        _spool(), {"type": "rolling.v3", "min_stance_mm": 0.0}, ["Body_1"]
+    ),
+    "physics.rolling.turns_with_body": lambda: function_failures(
+        _spool(), {"type": "rolling.v3", "min_stance_mm": 0.0, "max_tilt_deg": 180}
+    ),
+    "physics.support.moved": lambda: simulated("support.v1", _plank_dropped(), "table"),
+    "physics.support.slid": lambda: function_failures(
+        _BOARD, {"type": "support.v2", "lateral": 1.0}
+    ),
+    "physics.support.gave_way": lambda: function_failures(
+        _loose_shelf(), "support.v2", ["Shelf_2"]
+    ),
+    "physics.support.unsupported": lambda: function_failures(
+        _hung_board(), "support.v3", ["Board_1"]
+    ),
+    "physics.hit.missed": lambda: function_failures(_plate_under_head(), "hit.v1", ["Head_1"]),
+    "physics.hit.peg_fell": lambda: simulated("hit.v1", _round_head(8.0), "hammer"),
+    "physics.hit.not_driven": lambda: simulated("hit.v1", _round_head(13.0), "hammer"),
+    "physics.hit.no_handle": lambda: function_failures(_HEAD_ALONE, "hit.v2"),
+    "physics.hit.swing_missed": lambda: function_failures(_capped_hammer(), "hit.v2"),
+    "physics.hit.glancing_blow": lambda: function_failures(_hammer(hole="HIGH_LOW_FULL"), "hit.v2"),
+    "physics.hit.weak_blow": lambda: function_failures(_hammer(handle="rod_d15_l120"), "hit.v2"),
+    "physics.hit.no_overhang": lambda: function_failures(_knob_on_stick(), "hit.v3"),
+    "physics.hit.head_slid": lambda: function_failures(
+        _hammer(handle="rod_d10_l250", hole="HIGH_LOW_FULL", fixed="NON_FIXED"), "hit.v3"
+    ),
+}
+"""Physics codes no judge-corpus probe expects, each on the craft of its own test."""
+
+
 TRIGGERS: dict[str, Trigger] = {
     "format.too_large": lambda: fmt(json.dumps(bus()), [], max_bytes=100),
     "format.bad_encoding": lambda: fmt(b"[\xff]", []),
@@ -273,6 +536,7 @@ TRIGGERS: dict[str, Trigger] = {
         physics(stuck(), "bus"),
         ["Wheel_1", "Wheel_2", "Wheel_3", "Wheel_4"],
     ),
+    **PHYSICS_TRIGGERS,
 }
 
 
@@ -293,10 +557,10 @@ def _probe_trigger(code: str) -> Trigger | None:
             function = p2c.get_category(probe.category).function
             test = f"{function}.v1" if version == "v1" else STRICT[function]
 
-            def trigger(probe: Any = probe, test: str = test) -> tuple[list[Failure], list[str]]:
+            def trigger(probe: Any = probe, test: str = test) -> tuple[Any, ...]:
                 plan = probe.build()
                 names = [part["Name"] for part in plan]
-                return physics(json.dumps(plan), probe.category, test), names
+                return physics(json.dumps(plan), probe.category, test), names, probe.category
 
             return trigger
     return None
@@ -314,38 +578,103 @@ def cases() -> list[Any]:
         marks = []
         if code in NOT_OURS:
             marks.append(pytest.mark.xfail(strict=True, reason=NOT_OURS[code]))
-        if trigger_of(code) is None:
-            reason = (
-                "not triggered here yet: no judge-corpus probe gives it (its own tests in "
-                "tests/stages/physics build the crafts)"
-            )
-            marks.append(pytest.mark.skip(reason=reason))
         params.append(pytest.param(code, marks=marks, id=code))
     return params
 
 
 def test_every_documented_code_is_triggered_or_excluded() -> None:
     codes = doc_codes()
-    assert len(codes) > 50 and set(EXCLUDED) <= set(codes)
-    missing = [c for c in codes if c not in EXCLUDED and not c.startswith("physics.")]
-    assert all(c in TRIGGERS for c in missing), [c for c in missing if c not in TRIGGERS]
+    assert len(codes) > 80 and set(EXCLUDED) <= set(codes)
+    missing = [c for c in codes if c not in EXCLUDED and trigger_of(c) is None]
+    assert not missing, f"no trigger (add one to TRIGGERS or a judge-corpus probe): {missing}"
+
+
+CODE_SHAPE = re.compile(r"(format|position|physics|llm)\.[a-z_<>][a-z0-9_.<>]*[a-z0-9_>]")
+"""A failure code: ``<stage>.<reason>``, an f-string's ``{…}`` written ``<name>``."""
+
+NOT_CODES = {"format.txt": "the format prompt's resource file (prompt/build.py)"}
+"""Strings in prompt2craft/ shaped like a code that are not one, with what they are."""
+
+
+def emitted_codes() -> dict[str, str]:
+    """Every code-shaped string of ``prompt2craft/`` (literals, and f-strings with each ``{…}``
+    as ``<name>``: ``physics.<name>.failed``), with the first file that has it."""
+    found: dict[str, str] = {}
+    for path in sorted((REPO / "prompt2craft").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.JoinedStr):
+                text = "".join(
+                    str(value.value) if isinstance(value, ast.Constant) else "<name>"
+                    for value in node.values
+                )
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                text = node.value
+            else:
+                continue
+            if CODE_SHAPE.fullmatch(text) and text not in NOT_CODES:
+                found.setdefault(text, str(path.relative_to(REPO)))
+    return found
+
+
+def test_every_emitted_code_is_documented_and_every_documented_one_emitted() -> None:
+    emitted, documented = emitted_codes(), set(doc_codes())
+    text = DOC.read_text(encoding="utf-8")
+    assert "physics.<name>.failed" in emitted and "physics.hit.weak_blow" in emitted
+    undocumented = {
+        code: path
+        for code, path in emitted.items()
+        if (f"`{code}`" not in text if "<" in code else code not in documented)
+    }
+    assert not undocumented, f"codes missing from docs/failure-codes.md: {undocumented}"
+    assert not documented - set(emitted), (
+        f"documented codes nothing in prompt2craft/ emits: {sorted(documented - set(emitted))}"
+    )
+    assert not set(NOT_CODES) & documented
 
 
 @pytest.mark.parametrize("code", cases())
 def test_feedback_names_the_parts_and_states_a_fix(code: str) -> None:
     trigger = trigger_of(code)
     assert trigger is not None
-    failures, names = trigger()
+    failures, names, *asked = trigger()
     found = [failure for failure in failures if failure.code == code]
     assert found, f"{code} not triggered: {[f.code for f in failures]}"
     message = found[0].message
+    category = asked[0] if asked else category_of(names)
+    feedback = sent_feedback(category, found)
+    assert message in feedback and code in feedback
     if names:
         named = [name for name in names if f"'{name}'" in message]
         assert named, f"{code}: names none of {names}: {message}"
     assert FIX.search(message), f"{code}: states no fix: {message}"
-    for other in ("Head_1", "Leg_1", "Tabletop_1"):  # never another category's parts
-        if not any(other in name for name in names):
-            assert other not in message, f"{code}: quotes {other!r}: {message}"
+    own = set(names) | template_names(category)
+    others = sorted(
+        name
+        for name in ALL_TEMPLATE_NAMES - own
+        if re.search(rf"(?<![A-Za-z0-9_]){re.escape(name)}(?![A-Za-z0-9_])", feedback)
+    )
+    assert not others, f"{code}: the {category} feedback quotes other categories' {others}"
+
+
+def template_names(category: str) -> set[str]:
+    return {part["Name"] for part in template_parts(category)}
+
+
+ALL_TEMPLATE_NAMES = set().union(*(template_names(name) for name in p2c.categories.names()))
+"""Every part name of every category's template."""
+
+
+def category_of(names: list[str]) -> str:
+    """The category the plan was asked for: the one whose template shares most part names with
+    it (the bus for a plan whose failure names no part)."""
+    ranked = sorted(p2c.categories.names(), key=lambda c: (-len(template_names(c) & set(names)), c))
+    return ranked[0] if names and template_names(ranked[0]) & set(names) else "bus"
+
+
+def sent_feedback(category: str, failures: list[Failure]) -> str:
+    """The user message ``Prompt.with_feedback`` adds for ``failures`` in ``category``'s prompt."""
+    prompt = build_prompt(category).with_feedback("[]", failures)
+    return prompt.messages[-1]["content"][0]["text"]
 
 
 # ------------------------------------------------------------------------- specific texts
