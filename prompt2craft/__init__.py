@@ -47,6 +47,7 @@ _EXPORTS: dict[str, str] = {
     # what a stage found
     "Failure": "prompt2craft.model.reports",
     "StageReport": "prompt2craft.model.reports",
+    "Rule": "prompt2craft.model.rules",
     "FunctionResult": "prompt2craft.model.reports",
     # extending: base classes, the registries, specs
     "Validator": "prompt2craft.stages.validation",
@@ -179,6 +180,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs: exactly the 
     from prompt2craft.model.exchange import LLMRequest, LLMResponse
     from prompt2craft.model.plan import Connection, CraftPlan, Part
     from prompt2craft.model.reports import Failure, FunctionResult, StageReport
+    from prompt2craft.model.rules import Rule
     from prompt2craft.model.scene import Scene, default_scene, load_scene
     from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.pipeline import Pipeline

@@ -36,6 +36,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         config=args.config,
         **backend_options(args),
         strategies=args.strategy or (),
+        prompts=args.prompts or (),
         draws=args.draws,
         seed=args.seed,
         concurrency=args.concurrency,

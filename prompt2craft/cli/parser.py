@@ -32,6 +32,7 @@ BACKEND_OPTIONS = (
     "temperature",
     "timeout_s",
     "deadline_s",
+    "structured_output",
 )
 """The backend flags' destinations: the keywords of ``llm.spec.backend_spec`` (and of
 ``evaluation.sweep.evaluate``); ``add_backend_flags`` adds them, ``backend_options`` reads them."""
@@ -176,6 +177,13 @@ def add_backend_flags(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="wall-clock limit of one call, retries and waits included (with --llm; default 900)",
     )
+    group.add_argument(
+        "--structured-output",
+        dest="structured_output",
+        choices=("auto", "off"),
+        help="send the plan's JSON Schema as response_format where litellm says the model "
+        "supports it (auto, the default) or never (off) (with --llm)",
+    )
 
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -246,7 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--cache", metavar="DIR", help="cache LLM answers in DIR")
     generate.add_argument("--seed", type=seed, default=0, help="run seed, >= 0 (default 0)")
     generate.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
-    generate.add_argument("--out", metavar="DIR", required=True, help="folder for the results")
+    generate.add_argument(
+        "--out", metavar="DIR", required=True, help="folder for the results (files are replaced)"
+    )
     generate.add_argument("--json", action="store_true", help="print one JSON object")
     generate.add_argument("--quiet", action="store_true", help="no line per attempt on stderr")
     add_backend_flags(generate)
@@ -330,8 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         required=True,
         help=(
-            "file to write, e.g. bus.glb (an existing file is replaced, its folder must exist; "
-            "the suffix must agree with --format)"
+            "file to write, e.g. bus.glb (an existing file is replaced, but never the input "
+            "file: that is refused; its folder must exist; the suffix must agree with --format)"
         ),
     )
     export.add_argument("--format", choices=("glb", "gltf", "stl", "obj", "json", "mjcf"))
@@ -404,12 +414,27 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     evaluate.add_argument("manifest", metavar="MANIFEST", help="manifest or dataset folder")
-    evaluate.add_argument("--out", metavar="RUN_DIR", required=True, help="run folder")
+    evaluate.add_argument(
+        "--out",
+        metavar="RUN_DIR",
+        required=True,
+        help="run folder (an existing run log is resumed and appended to, never replaced)",
+    )
     evaluate.add_argument("--config", metavar="FILE", help="pipeline config (TOML)")
     evaluate.add_argument(
         "--strategy",
         action="append",
         help="a strategy, e.g. resample or repair+resample (repeat; default: the paper's four)",
+    )
+    evaluate.add_argument(
+        "--prompts",
+        action="append",
+        metavar="SET",
+        help=(
+            "a prompt set: default (ours), paper (only what the paper's prompt holds) or a "
+            "folder of prompt texts; repeat to compare sets in one run (--prompts default "
+            "--prompts paper: columns resample and resample@paper); default: the config's"
+        ),
     )
     evaluate.add_argument("--samples", type=positive, metavar="N", help=SAMPLES_HELP)
     evaluate.add_argument(
@@ -457,7 +482,11 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     report.add_argument("run", metavar="RUN_DIR", help="run folder of `prompt2craft evaluate`")
-    report.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/report)")
+    report.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder (default RUN_DIR/report; existing files there are replaced)",
+    )
     report.add_argument(
         "--json", action="store_true", help="print the tables, files and notes as JSON"
     )
@@ -499,7 +528,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     base.add_argument("parts", metavar="PARTS", help="GLB/glTF scene or folder of part meshes")
     base.add_argument("--category", required=True, help="category (its function is tested)")
-    base.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    base.add_argument(
+        "--out", metavar="DIR", required=True, help="output folder (existing files are replaced)"
+    )
     base.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
     base.add_argument("--frame", choices=("auto", "craft", "gltf"), default="auto")
     base.add_argument("--scale", type=float, help="mm per mesh unit (default: chosen)")
@@ -549,7 +580,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mend.add_argument("--seed", type=seed, default=0, help="seed of the function test (>= 0)")
     mend.add_argument("--scene", metavar="FILE", help=SCENE_HELP)
-    mend.add_argument("--out", metavar="FILE", help="write the repaired plan (paper JSON)")
+    mend.add_argument(
+        "--out", metavar="FILE", help="write the repaired plan (paper JSON; a file is replaced)"
+    )
     mend.add_argument("--json", action="store_true", help="print one JSON object")
     mend.set_defaults(handler="cmd_repair")
 

@@ -403,20 +403,9 @@ class Driver:
     def _build(self, name: str, sample: Sample, judge: Judge) -> asyncio.Future[Prompt]:
         """Build a sample's prompt (image decoding and encoding) off the loop (the first one on
         it: ``executors.off_the_loop``)."""
-        from prompt2craft.model.category import get_category
-        from prompt2craft.prompt.build import build_prompt
-
         pipe = self.named[name]
-        category = get_category(sample.category)
         build = functools.partial(
-            build_prompt,
-            category,
-            sample.image,
-            scene=pipe.scene,
-            function=sample.function or category.function,
-            templates=pipe.prompts,
-            max_side_px=pipe.max_image_side_px,
-            function_description=judge.describe_function(),  # on the loop: may build a test
+            pipe.build_prompt, sample.category, sample.image, function=sample.function, judge=judge
         )
         first, self._built_first = not self._built_first, True
         return executors.off_the_loop(build, first=first)

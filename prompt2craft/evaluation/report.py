@@ -95,6 +95,9 @@ class Report:
         costs: Per pipeline: its LLM calls, their cost (``cost_usd``) and tokens, and both per
             success; NaN where a call's cost or tokens are unknown (never counted as 0).
         records: The run log's records (``report.html`` shows each trial's attempts).
+        repairs: The run's successful repair searches counted by edit kind
+            (``pipeline.repair.repairs_by_kind``: a repair counts once per kind it used;
+            ``drop_part``: the repairs that deleted a part); empty without repairs.
     """
 
     trials: pandas.DataFrame
@@ -109,6 +112,7 @@ class Report:
     warnings: list[str] = field(default_factory=list)
     costs: pandas.DataFrame | None = None
     records: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    repairs: dict[str, int] = field(default_factory=dict)
 
     def overall(self, pooled: bool = False) -> dict[str, float]:
         """Table I's aggregate success rate (%) per pipeline: the paper's mean of the per-class
@@ -189,6 +193,17 @@ class Report:
             "",
             _markdown_table(self.table1),
             "",
+            *(
+                [
+                    "Successful repairs by edit kind (a repair counts once per kind it used; "
+                    "`drop_part`: it deleted a part): "
+                    + ", ".join(f"`{kind}` {count}" for kind, count in self.repairs.items())
+                    + ".",
+                    "",
+                ]
+                if self.repairs
+                else []
+            ),
             "![Success per class and strategy](success.png)",
             "",
             "## Table III: failures per stage",
@@ -258,6 +273,7 @@ def report(
     import pandas  # a dependency; imported here so that ``import prompt2craft`` stays light
 
     from prompt2craft.evaluation.runlog import damage_message
+    from prompt2craft.pipeline.repair import repairs_by_kind
 
     scanned = scan_log(run)
     if scanned.damaged and not skip_damaged:
@@ -365,6 +381,7 @@ def report(
         warnings=warnings,
         costs=costs,
         records=records,
+        repairs=repairs_by_kind(records),
     )
 
 

@@ -64,6 +64,7 @@ __all__ = [
     "PAPER_STRATEGIES",
     "SweepResult",
     "evaluate",
+    "pipeline_name",
     "strategy_name",
     "sweep",
     "trial_seed",
@@ -105,7 +106,7 @@ class SweepResult(Tally):
             counts.
         max_cost: The budget of this call (None: none).
         limit: The image limit of this call (None: every image).
-        names: The pipelines' short names (``strategy_name``), in order.
+        names: The pipelines' short names (``pipeline_name``), in order.
     """
 
     out: Path = field(kw_only=True)
@@ -152,6 +153,13 @@ def strategy_name(pipe: Pipeline) -> str:
     from prompt2craft.registry import to_config
 
     return _spec_name(to_config(pipe.strategy))
+
+
+def pipeline_name(pipe: Pipeline) -> str:
+    """A pipeline's name in a sweep's tables: ``strategy_name``, and ``@<prompt set>`` when it
+    does not use the default prompts (``resample@paper``), so one sweep can run both sets."""
+    name = strategy_name(pipe)
+    return name if pipe.prompt_set == "default" else f"{name}@{pipe.prompt_set}"
 
 
 def _spec_name(spec: Mapping[str, Any]) -> str:
@@ -306,7 +314,7 @@ def _named(pipelines: Any) -> dict[str, Pipeline]:
     else:
         named = {}
         for pipe in pipelines:
-            name = strategy_name(pipe)
+            name = pipeline_name(pipe)
             if name in named:
                 raise ConfigurationError(
                     f"two pipelines are both named {name!r}: pass a dict name -> pipeline"
@@ -336,13 +344,17 @@ def evaluate(
     temperature: float | None = None,
     timeout_s: float | None = None,
     deadline_s: float | None = None,
+    structured_output: str | None = None,
     strategies: Sequence[str] = (),
+    prompts: Sequence[str] = (),
     draws: int = 1,
     samples: int | None = None,
     **options: Any,
 ) -> SweepResult:
     """``sweep`` with pipelines made from a config file and the backend options (the CLI's
-    ``evaluate``): one pipeline per strategy (default: the paper's four); the backend options mean
+    ``evaluate``): one pipeline per strategy (default: the paper's four) and prompt set
+    (``prompts``: names such as ``("default", "paper")`` or folders; default: the config's, a
+    set other than ``"default"`` naming its pipelines ``resample@paper``); the backend options mean
     what they mean for ``generate`` (``llm.spec.backend_spec``); ``draws`` (independent draws
     per image) and ``options`` go to ``sweep``; ``samples`` sets every pipeline's best of N
     (None: the config's, or 1)."""
@@ -362,6 +374,7 @@ def evaluate(
         temperature=temperature,
         timeout_s=timeout_s,
         deadline_s=deadline_s,
+        structured_output=structured_output,
         configured=base.to_config()["backend"],
     )
     if spec is not None:
@@ -369,5 +382,6 @@ def evaluate(
     if samples is not None:
         base = base.replace(samples=samples)
     names = list(strategies) or list(PAPER_STRATEGIES)
-    pipes = [base.replace(strategy=name) for name in names]
+    bases = [base.replace(prompts=chosen) for chosen in dict.fromkeys(prompts)] or [base]
+    pipes = [one.replace(strategy=name) for one in bases for name in names]
     return sweep(pipes, dataset, out=out, draws=draws, **options)

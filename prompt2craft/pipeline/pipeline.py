@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from prompt2craft.model.category import Category
     from prompt2craft.model.exchange import LLMRequest, LLMResponse
     from prompt2craft.model.scene import Scene
-    from prompt2craft.prompt.build import PromptTemplates
+    from prompt2craft.prompt.build import Prompt, PromptTemplates
 
 __all__ = ["OPTIONS", "Pipeline", "Select", "run_coroutine"]
 
@@ -76,8 +76,10 @@ class Pipeline:
             the result's ``chosen`` attempt is the best by the same score.
         concurrency: LLM requests in flight at once (default: ``samples``).
         scene: The available objects: a ``Scene``, a scene file, or None for the default.
-        prompts: Prompt templates: a ``PromptTemplates``, a folder of ``system.txt`` /
-            ``initial.txt`` / ``feedback.txt``, or None for the packaged ones.
+        prompts: The prompt set: ``"default"`` (ours, None means it), ``"paper"`` (only what
+            the paper's prompt holds), a folder of ``system.txt`` / ``initial.txt`` /
+            ``feedback.txt`` (and ``format.txt`` / ``coordinates.txt``), or a
+            ``PromptTemplates``.
         validators: Format and position validators that run (names, specs or objects); None
             for ``DEFAULT_VALIDATORS``.
         function_test: The physics test for every run (name, spec or object); None uses the
@@ -217,7 +219,8 @@ class Pipeline:
         if base is not None:
             for key in ("scene", "prompts", "cache"):
                 value = values.get(key)
-                if isinstance(value, str) and value != "default" and not Path(value).is_absolute():
+                named = value == "default" or (key == "prompts" and value in _prompt_set_names())
+                if isinstance(value, str) and not named and not Path(value).is_absolute():
                     values[key] = str(base / value)
         return cls(**values)
 
@@ -286,11 +289,23 @@ class Pipeline:
             args["api_base"] = None
         return Pipeline(**args)
 
+    @property
+    def prompt_set(self) -> str:
+        """The prompt set's name: ``"default"``, ``"paper"``, a folder's name, or ``"custom"``
+        for ``PromptTemplates`` given as an object."""
+        value = self._args["prompts"]
+        if value is None:
+            return "default"
+        if isinstance(value, str | os.PathLike):
+            return value if value in _prompt_set_names() else Path(value).name
+        return "custom"
+
     def __repr__(self) -> str:
         test = self.function_test[1] if self.function_test else "the category's"
         return (
             f"Pipeline(backend={self.llm!r}, strategy={self.strategy!r}, samples={self.samples}, "
-            f"select={self.select!r}, function_test={test}, scene={self.scene.name!r})"
+            f"select={self.select!r}, function_test={test}, scene={self.scene.name!r}, "
+            f"prompts={self.prompt_set!r})"
         )
 
     # ------------------------------------------------------------------ judging
@@ -315,6 +330,40 @@ class Pipeline:
             placement=self.placement,
             **({} if self.kernel is None else {"kernel": self.kernel}),
             category=chosen.name,
+        )
+
+    def build_prompt(
+        self,
+        category: Category | str,
+        image: Any = None,
+        *,
+        function: str | None = None,
+        judge: Judge | None = None,
+    ) -> Prompt:
+        """The initial prompt this pipeline sends for a category: its prompt set, scene and
+        image size, the description and the rules of the judge that will judge the answers.
+
+        Args:
+            category: A ``Category`` or the name of a registered one.
+            image: The object's image (anything ``encode_image`` takes), or None for a
+                text-only prompt.
+            function: The target function; the category's own when None.
+            judge: The judge the rules come from (``judge_for(category, function)`` when None).
+        """
+        from prompt2craft.model.category import get_category
+        from prompt2craft.prompt.build import build_prompt
+
+        chosen = get_category(category) if isinstance(category, str) else category
+        judge = judge if judge is not None else self.judge_for(chosen, function)
+        return build_prompt(
+            chosen,
+            image,
+            scene=self.scene,
+            function=function or chosen.function,
+            templates=self.prompts,
+            max_side_px=self.max_image_side_px,
+            function_description=judge.describe_function(),
+            rules=judge.rules(),
         )
 
     def judge(
@@ -368,20 +417,11 @@ class Pipeline:
                 recorded as a failure and nothing about it is sent to the LLM.
         """
         from prompt2craft.model.category import get_category
-        from prompt2craft.prompt.build import build_prompt
 
         start = time.perf_counter()
         chosen = get_category(category) if isinstance(category, str) else category
         judge = self.judge_for(chosen, function)
-        prompt = build_prompt(
-            chosen,
-            image,
-            scene=self.scene,
-            function=function or chosen.function,
-            templates=self.prompts,
-            max_side_px=self.max_image_side_px,
-            function_description=judge.describe_function(),
-        )
+        prompt = self.build_prompt(chosen, image, function=function, judge=judge)
         gate = asyncio.Semaphore(self.concurrency)
 
         async def complete(request: LLMRequest) -> LLMResponse:
@@ -401,7 +441,7 @@ class Pipeline:
             function=function or chosen.function,
             function_test=judge.function_test_name,
             ok=best is not None and best.ok,
-            chosen=(best.sample, best.index) if best is not None else None,
+            chosen=(best.sample, best.number) if best is not None else None,
             attempts=tuple(attempts),
             seed=seed,
             config=self._config_or_empty(),
@@ -483,18 +523,26 @@ def _positive(value: Any, name: str) -> int:
 
 
 def _prompts(value: Any) -> PromptTemplates:
-    from prompt2craft.prompt.build import PromptTemplates
+    from prompt2craft.prompt.build import PROMPT_SETS, PromptTemplates
 
-    if value is None or value == "default":
+    if value is None:
         return PromptTemplates.default()
     if isinstance(value, PromptTemplates):
         return value
+    if isinstance(value, str) and value in PROMPT_SETS:
+        return PromptTemplates.named(value)
     if isinstance(value, str | os.PathLike):
         return PromptTemplates.from_dir(Path(value))
     raise ConfigurationError(
-        f"prompts must be a PromptTemplates, a folder of prompt templates or 'default'; got "
-        f"{type(value).__name__}"
+        f"prompts must be a PromptTemplates, a prompt set's name ({', '.join(PROMPT_SETS)}) or "
+        f"a folder of prompt templates; got {type(value).__name__}"
     )
+
+
+def _prompt_set_names() -> tuple[str, ...]:
+    from prompt2craft.prompt.build import PROMPT_SETS
+
+    return tuple(PROMPT_SETS)
 
 
 def _path_setting(value: Any, name: str) -> str:

@@ -36,7 +36,8 @@ class Attempt(BaseModel):
 
     Attributes:
         sample: Which independent chain (best-of-N) it belongs to, 0..N-1.
-        index: 0 for the chain's first attempt, +1 per re-prompt.
+        index: The request's index in its chain, 0 for the first attempt, +1 per re-prompt
+            (``LLMRequest.attempt``, the run log's key); ``number`` counts from 1.
         feedback_given: True when the prompt carried the previous failure as feedback.
         messages: The chat messages sent (images shown as a digest, never secrets).
         response: The backend's answer: raw ``text``, ``finish_reason``, ``model``, ``usage``,
@@ -66,6 +67,12 @@ class Attempt(BaseModel):
         return self.verdict.ok
 
     @property
+    def number(self) -> int:
+        """The attempt's number in its chain, from 1 as people count (``index + 1``): what the
+        CLI, ``to_pandas()``, ``chosen`` and the reports show."""
+        return self.index + 1
+
+    @property
     def answer(self) -> str:
         """The raw answer text (``response.text``)."""
         return self.response.text
@@ -75,12 +82,12 @@ class Attempt(BaseModel):
         cached = ", cached" if self.response.cached else ""
         if self.source == "repair":
             return (
-                f"sample {self.sample} attempt {self.index + 1} repaired with "
+                f"sample {self.sample} attempt {self.number} repaired with "
                 f"{len(self.edits)} edit(s): {self.verdict.summary()} "
                 f"[search {self.judge_s:.2f} s]"
             )
         return (
-            f"sample {self.sample} attempt {self.index + 1}"
+            f"sample {self.sample} attempt {self.number}"
             f"{' (feedback)' if self.feedback_given else ''}: {self.verdict.summary()} "
             f"[llm {self.response.latency_s:.2f} s{cached}, stages {self.judge_s:.2f} s]"
         )
@@ -94,8 +101,9 @@ class CraftResult(BaseModel):
         function: The target function.
         function_test: The function test's registered name (e.g. ``rolling.v1``).
         ok: True when some attempt passed every stage (its craft is ``craft``).
-        chosen: ``(sample, index)`` of the chosen attempt: the winner, or when none passed, the
-            one that got furthest (see ``Pipeline``'s ``select``); None without attempts.
+        chosen: ``(sample, attempt number)`` of the chosen attempt, the number from 1
+            (``Attempt.number``): the winner, or when none passed, the one that got furthest (see
+            ``Pipeline``'s ``select``); None without attempts.
         attempts: Every finished attempt, in the order they finished.
         seed: The run's seed.
         config: The pipeline's configuration (``Pipeline.to_config()``; no secrets).
@@ -119,6 +127,8 @@ class CraftResult(BaseModel):
     wall_s: float = 0.0
     files: dict[str, str] = Field(default_factory=dict)
     versions: dict[str, str | None] = Field(default_factory=dict)
+    attempt_numbering: Literal["from 1"] = "from 1"
+    """How ``chosen`` counts attempts (saved, so ``load`` reads older files right)."""
 
     # ------------------------------------------------------------------ reading
 
@@ -128,7 +138,7 @@ class CraftResult(BaseModel):
         if self.chosen is None:
             return None
         # a repaired attempt shares its index with the answer it repaired, and passes
-        matches = [a for a in self.attempts if (a.sample, a.index) == tuple(self.chosen)]
+        matches = [a for a in self.attempts if (a.sample, a.number) == tuple(self.chosen)]
         return max(matches, key=lambda a: a.verdict.ok) if matches else None
 
     @property
@@ -200,7 +210,7 @@ class CraftResult(BaseModel):
             rows.append(
                 {
                     "sample": attempt.sample,
-                    "attempt": attempt.index,
+                    "attempt": attempt.number,
                     "ok": verdict.ok,
                     "failed_stage": verdict.failed_stage,
                     "codes": ", ".join(verdict.codes),
@@ -257,7 +267,7 @@ class CraftResult(BaseModel):
             except Exception as error:  # no GL in this notebook: the summary is still useful
                 picture = f"<i>(no picture: {html.escape(str(error).splitlines()[0])})</i>"
         rows = "".join(
-            f"<tr><td>{a.sample}</td><td>{a.index + 1}</td><td>{'ok' if a.ok else 'failed'}</td>"
+            f"<tr><td>{a.sample}</td><td>{a.number}</td><td>{'ok' if a.ok else 'failed'}</td>"
             f"<td>{html.escape(a.verdict.failed_stage or '')}</td>"
             f"<td>{html.escape(', '.join(a.verdict.codes))}</td>"
             f"<td>{a.response.latency_s:.2f}</td><td>{'yes' if a.response.cached else ''}</td>"
@@ -367,12 +377,22 @@ class CraftResult(BaseModel):
         source = Path(folder) / RESULT_FILE
         data = read_bounded(source, MAX_RESULT_BYTES, "result file")
         try:
-            return cls.model_validate_json(data)
+            return cls.model_validate(_numbered_from_1(json.loads(data)))
         except ValueError as error:
             first = str(error).splitlines()[0]
             raise ConfigurationError(
                 f"{source} is not a saved CraftResult ({first}); save one with result.save(dir)"
             ) from None
+
+
+def _numbered_from_1(data: Any) -> Any:
+    """A saved result as it reads today: files saved before ``attempt_numbering`` was recorded
+    gave ``chosen`` as ``(sample, index)``, counted from 0."""
+    if isinstance(data, dict) and "attempt_numbering" not in data:
+        chosen = data.get("chosen")
+        if isinstance(chosen, list) and len(chosen) == 2 and isinstance(chosen[1], int):
+            data = {**data, "chosen": [chosen[0], chosen[1] + 1]}
+    return data
 
 
 def check_folder(target: Path) -> None:

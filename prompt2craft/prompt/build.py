@@ -18,6 +18,7 @@ from prompt2craft.files import read_bounded
 from prompt2craft.model.category import Category, adapt_template, get_category
 from prompt2craft.model.exchange import LLMRequest
 from prompt2craft.model.reports import Failure, StageReport
+from prompt2craft.model.rules import Rule
 from prompt2craft.model.scene import Scene, default_scene
 from prompt2craft.prompt.image import DEFAULT_MAX_SIDE_PX, EncodedImage, ImageInput, encode_image
 from prompt2craft.stages.physics.functions.base import function_tests
@@ -37,11 +38,22 @@ PLACEHOLDERS: dict[str, frozenset[str]] = {
             "constraint",
             "format",
             "coordinates",
+            "rules",
         }
     ),
     "feedback": frozenset({"stage", "codes", "feedback"}),
 }
 """The ``$placeholders`` each template may use (any of them may be left out)."""
+
+REFERENCE_TEXTS = ("format", "coordinates")
+"""The plain texts (no placeholders) that fill ``$format`` and ``$coordinates``."""
+
+PROMPT_SETS = {"default": "default", "paper": "paper"}
+"""The packaged prompt sets, by name -> folder of ``prompt2craft/data/prompts``: ``"default"``
+(ours: the paper's inputs plus a system message, the function test's description, every judge
+rule, coordinates and a field-by-field format) and ``"paper"`` (exactly what the paper's prompt
+holds: image, template, heuristics, function name, objects, coordinate system and the Appendix A
+format, no system message). ``docs/prompts.md`` shows the difference."""
 
 STAGE_WORDS = {
     "format": "format validation",
@@ -64,49 +76,84 @@ described to the LLM too."""
 MAX_TEMPLATE_FILE_BYTES = 1024 * 1024
 """The largest prompt template file read (bytes), checked before reading."""
 
-_TEMPLATE_FILES = {name: f"{name}.txt" for name in PLACEHOLDERS}
+_TEMPLATE_FILES = {name: f"{name}.txt" for name in (*PLACEHOLDERS, *REFERENCE_TEXTS)}
 
 
 @cache
-def _resource(name: str) -> str:
-    """A packaged text from ``prompt2craft/data/prompts`` (without its final newline)."""
-    text = (resources.files("prompt2craft") / "data" / "prompts" / name).read_text("utf-8")
-    return text.rstrip("\n")
+def _resource(prompt_set: str, name: str) -> str:
+    """A packaged text from ``prompt2craft/data/prompts/<set>`` (without its final newline)."""
+    folder = resources.files("prompt2craft") / "data" / "prompts" / PROMPT_SETS[prompt_set]
+    return (folder / name).read_text("utf-8").rstrip("\n")
 
 
 @dataclass(frozen=True)
 class PromptTemplates:
-    """The three prompt texts, as ``string.Template`` texts with ``$placeholders``.
+    """A prompt set: three ``string.Template`` texts with ``$placeholders`` and the two
+    reference texts they may include.
 
-    Write ``$$`` for a literal ``$``. Each template may only use its own placeholders
-    (``PLACEHOLDERS``); that is checked when the object is made, including by
+    Write ``$$`` for a literal ``$`` in a template. Each template may only use its own
+    placeholders (``PLACEHOLDERS``); that is checked when the object is made, including by
     ``dataclasses.replace(templates, initial=...)``.
 
     Attributes:
-        system: The system message: the LLM's role (``$category``, ``$function``).
+        system: The system message: the LLM's role (``$category``, ``$function``); an empty
+            text sends no system message (the paper's set).
         initial: The first user message: task, inputs and output format.
         feedback: The user message of a re-prompt with feedback (``$stage``, ``$codes``,
             ``$feedback``).
+        format: The plan format, field by field (plain text for ``$format``).
+        coordinates: The coordinate system (plain text for ``$coordinates``).
     """
 
     system: str
     initial: str
     feedback: str
+    format: str = ""
+    coordinates: str = ""
 
     def __post_init__(self) -> None:
         for name, allowed in PLACEHOLDERS.items():
             _check_template(name, getattr(self, name), allowed)
+        for name in REFERENCE_TEXTS:
+            if not isinstance(getattr(self, name), str):
+                raise ConfigurationError(
+                    f"prompt text {name!r} must be a string, got "
+                    f"{type(getattr(self, name)).__name__}"
+                )
 
     @classmethod
     def default(cls) -> PromptTemplates:
-        """The packaged templates, ``prompt2craft/data/prompts/{system,initial,feedback}.txt``."""
-        return _default_templates()
+        """Our prompt set, ``prompt2craft/data/prompts/default/``."""
+        return _packaged("default")
+
+    @classmethod
+    def paper(cls) -> PromptTemplates:
+        """The paper's prompt set, ``prompt2craft/data/prompts/paper/``: only what the paper's
+        prompt holds (see ``PROMPT_SETS``)."""
+        return _packaged("paper")
+
+    @classmethod
+    def named(cls, name: str) -> PromptTemplates:
+        """A packaged prompt set by name (``PROMPT_SETS``: ``"default"`` or ``"paper"``).
+
+        Raises:
+            ConfigurationError: no set of that name (the message lists them).
+        """
+        if name not in PROMPT_SETS:
+            close = close_matches(name, PROMPT_SETS, key=str, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigurationError(
+                f"no prompt set named {name!r}{hint} (the sets: {', '.join(PROMPT_SETS)}; or "
+                f"give a folder of system.txt/initial.txt/feedback.txt)"
+            )
+        return _packaged(name)
 
     @classmethod
     def from_dir(cls, path: str | Path) -> PromptTemplates:
         """Read ``system.txt``, ``initial.txt`` and/or ``feedback.txt`` from a folder.
 
-        Files that are absent keep the default text.
+        ``format.txt`` and ``coordinates.txt`` may be given too. Files that are absent keep the
+        default set's text.
 
         Raises:
             ConfigurationError: the folder does not exist or holds none of the three files, a
@@ -139,8 +186,10 @@ class PromptTemplates:
 
 
 @cache
-def _default_templates() -> PromptTemplates:
-    return PromptTemplates(**{name: _resource(file) for name, file in _TEMPLATE_FILES.items()})
+def _packaged(prompt_set: str) -> PromptTemplates:
+    return PromptTemplates(
+        **{name: _resource(prompt_set, file) for name, file in _TEMPLATE_FILES.items()}
+    )
 
 
 def _check_template(name: str, text: str, allowed: frozenset[str]) -> None:
@@ -390,6 +439,11 @@ def category_hints(
     return hints
 
 
+def render_rules(rules: Sequence[Rule]) -> str:
+    """The rules as the prompt's ``$rules`` shows them: one ``- text`` line each."""
+    return "\n".join(f"- {rule.text}" for rule in rules)
+
+
 def describe_function(function: str, function_test: Any = None) -> str:
     """What the physics test of ``function`` checks, as the prompt says it.
 
@@ -427,6 +481,7 @@ def build_prompt(
     max_side_px: int = DEFAULT_MAX_SIDE_PX,
     function_description: str | None = None,
     function_test: Any = None,
+    rules: Sequence[Rule] | None = None,
 ) -> Prompt:
     """The initial prompt: a system message and one user message with the text and the image.
 
@@ -447,6 +502,10 @@ def build_prompt(
             registered under ``function``: a registered name, a spec ``{"type": name,
             **options}`` or a ``FunctionTest`` object; its ``describe()`` fills
             ``$function_description``.
+        rules: The judge rules for ``$rules`` (``Judge.rules()`` of
+            the judge that will judge the answers: a ``Pipeline`` passes its own); None: the
+            rules of the default judge for this category, function, scene and
+            ``function_test``.
 
     Returns:
         The prompt of attempt 0. When ``scene`` lacks objects the category's template uses,
@@ -479,6 +538,12 @@ def build_prompt(
     templates = templates or PromptTemplates.default()
     if image is not None and not isinstance(image, EncodedImage):
         image = encode_image(image, max_side_px=max_side_px)
+    if rules is None:
+        from prompt2craft.stages.judge import Judge
+
+        judged = function_test is not None or function in function_tests
+        judge = Judge.create(function=function if judged else None, function_test=function_test)
+        rules = judge.rules()
     values = {"category": category.name, "function": function}
     system = string.Template(templates.system).substitute(values)
     text = string.Template(templates.initial).substitute(
@@ -489,14 +554,18 @@ def build_prompt(
         objects=scene.describe(),
         minimal_parts=json.dumps(category.heuristics.minimal_parts),
         constraint=category.heuristics.constraint,
-        format=_resource("format.txt"),
-        coordinates=_resource("coordinates.txt"),
+        format=templates.format,
+        coordinates=templates.coordinates,
+        rules=render_rules(tuple(rules)),
     )
     content: list[dict[str, Any]] = [{"type": "text", "text": text}]
     if image is not None:
         content.append({"type": "image_url", "image_url": {"url": image.data_url}})
+    messages: tuple[dict[str, Any], ...] = ({"role": "user", "content": content},)
+    if system.strip():
+        messages = ({"role": "system", "content": system}, *messages)
     return Prompt(
-        messages=({"role": "system", "content": system}, {"role": "user", "content": content}),
+        messages=messages,
         category=category.name,
         function=function,
         image=image,

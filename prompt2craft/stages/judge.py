@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.reports import Failure, StageReport
+from prompt2craft.model.rules import Rule
 from prompt2craft.model.scene import Scene
 from prompt2craft.model.verdict import Verdict
 
@@ -201,6 +203,34 @@ class Judge:
             **values,
         )
 
+    def rules(self) -> tuple[Rule, ...]:
+        """Every rule this judge applies, in the order its stages run: the answer's size,
+        placement, the position validators, then (with a function test) the physics settings,
+        the shared failures and the function test's rules. A component of one's own states
+        its rules with a ``rules()`` method (a validator's takes no argument, a function
+        test's may take ``scale``); one without it states none."""
+        from prompt2craft.stages.format.limits import DEFAULT_LIMITS
+        from prompt2craft.stages.physics.functions.base import function_tests
+        from prompt2craft.stages.physics.settings import PhysicsSettings
+        from prompt2craft.stages.physics.simulation import FailureLimits
+        from prompt2craft.stages.position.placement.settings import PlacementSettings
+
+        found: list[Rule] = [*DEFAULT_LIMITS.rules()]
+        found += (self.placement or PlacementSettings()).rules()
+        for validator in self.validators:
+            method = getattr(validator, "rules", None)
+            found += _checked_rules(validator, method() if callable(method) else ())
+        if self.function_test is not None:
+            physics = self.physics or PhysicsSettings()
+            found += physics.rules()
+            found += (self.limits or FailureLimits()).rules()
+            test = function_tests.build(self.function_test)
+            takes_scale = "scale" in inspect.signature(test.rules).parameters
+            found += _checked_rules(
+                test, test.rules(scale=physics.scale) if takes_scale else test.rules()
+            )
+        return tuple(found)
+
     def describe_function(self) -> str | None:
         """The sentence that tells the LLM what the function test checks (None: no test)."""
         if self.function_test is None:
@@ -210,6 +240,17 @@ class Judge:
         test = function_tests.build(self.function_test)
         describe = getattr(test, "describe", None)
         return str(describe()) if callable(describe) else str(getattr(test, "description", ""))
+
+
+def _checked_rules(component: Any, rules: Any) -> tuple[Rule, ...]:
+    found = tuple(rules)
+    for rule in found:
+        if not isinstance(rule, Rule):
+            raise ConfigurationError(
+                f"{type(component).__name__}.rules() returned a {type(rule).__name__}; it must "
+                f"return Rule objects (prompt2craft.model.rules.Rule(codes, text))"
+            )
+    return found
 
 
 def resolve_function_test(

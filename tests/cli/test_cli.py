@@ -696,6 +696,7 @@ BACKEND_FLAGS = {
     "--api-base",
     "--api-key-env",
     "--reasoning-effort",
+    "--structured-output",
     "--temperature",
     "--timeout",
     "--deadline",

@@ -273,6 +273,13 @@ def test_a_sweep_compares_resample_with_repair_then_resample_in_one_table(tmp_pa
     assert result.repaired > 0
     assert overall["repair+resample repaired"] == 100.0 * result.repaired / 16
     assert "resample repaired" not in frames.table1.columns
+    # the report counts the successful repairs by edit kind, deletions included
+    assert frames.repairs and sum(frames.repairs.values()) >= 1
+    assert set(frames.repairs) <= {*p2c.pipeline.repair.EDITS, "unknown"}
+    frames.write(tmp_path / "rep", renders=False, html=False)
+    text = (tmp_path / "rep" / "report.md").read_text("utf-8")
+    assert "Successful repairs by edit kind" in text
+    assert all(f"`{kind}` {count}" in text for kind, count in frames.repairs.items())
     # Paired: after a failed repair, repair+resample sends what resample sends (one request)
     trials = frames.trials.set_index(["sample", "draw", "name"])["ok"]
     for sample, draw in {(s, d) for s, d, _ in trials.index}:

@@ -110,9 +110,11 @@ def assert_one_line_internal(error: BaseException, *needles: str) -> None:
 
 
 def assert_no_feedback(requests: list[LLMRequest]) -> None:
-    """No failure code or fallback text reached the LLM."""
+    """No failure code or fallback text reached the LLM (the initial prompt names the codes in
+    its rules: only what follows the first user message is feedback)."""
     for request in requests:
-        text = json.dumps(request.messages, default=str)
+        roles = [message["role"] for message in request.messages]
+        text = json.dumps(request.messages[roles.index("user") + 1 :], default=str)
         for needle in FEEDBACK_CODES:
             assert needle not in text, (needle, text[:300])
 

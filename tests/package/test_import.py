@@ -55,3 +55,15 @@ def test_readme_python_example_runs(monkeypatch: pytest.MonkeyPatch, tmp_path: P
     assert block, "README.md has no python block"
     monkeypatch.chdir(tmp_path)
     exec(compile(block.group(1), "README.md", "exec"), {})
+
+
+def test_every_function_test_module_imports_on_its_own() -> None:
+    """Importing any built-in test's module first works (a module that registers a test loads
+    the built-ins, which import the others: no import cycle may hide there)."""
+    from prompt2craft.stages.physics.functions.base import function_tests
+
+    modules = function_tests._builtin_modules
+    code = "import importlib, sys; importlib.import_module(sys.argv[1])"
+    for module in modules:
+        done = subprocess.run([sys.executable, "-c", code, module], capture_output=True, text=True)
+        assert done.returncode == 0, f"import {module} alone failed:\n{done.stderr[-2000:]}"

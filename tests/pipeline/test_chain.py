@@ -178,7 +178,7 @@ def test_the_sweep_honours_samples_and_select(tmp_path: Path, select: str) -> No
     backend = {"type": "test_chain.by_sample", "good": [1]}  # only chain 1 ever passes
     pipe = p2c.Pipeline(backend, strategy="resample", samples=3, select=select)  # type: ignore[arg-type]
     result = pipe.run("hammer")
-    assert result.ok and result.chosen == (1, 0)
+    assert result.ok and result.chosen == (1, 1)
     if select == "best":  # every chain to its end: 3 + 1 + 3 requests
         assert result.requests == len(SEEN) == 7
     SEEN.clear()

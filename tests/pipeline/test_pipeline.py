@@ -241,7 +241,7 @@ def test_best_of_n_runs_chains_concurrently_and_the_first_success_wins() -> None
 
     backend = Held(good=2, hold=hold)
     result = p2c.Pipeline(backend, strategy="resample", samples=4).run("hammer")
-    assert result.ok and result.chosen == (2, 1)
+    assert result.ok and result.chosen == (2, 2)
     assert backend.max_in_flight == 4  # four chains at once
     assert {s for s, _ in backend.started} == {0, 1, 2, 3}
     assert sorted(backend.started) == sorted([(s, a) for s in range(4) for a in (0, 1)]
@@ -270,9 +270,9 @@ def test_select_best_prefers_the_furthest_stage() -> None:
             return LLMResponse(text=texts[request.sample])
 
     result = p2c.Pipeline(BySample(), strategy="none", samples=3, select="best").run("table")
-    assert result.requests == 3 and result.chosen == (2, 0) and result.ok
+    assert result.requests == 3 and result.chosen == (2, 1) and result.ok
     no_winner = p2c.Pipeline(BySample(), strategy="none", samples=2, select="best").run("table")
-    assert not no_winner.ok and no_winner.chosen == (1, 0)  # position beats format
+    assert not no_winner.ok and no_winner.chosen == (1, 1)  # position beats format
 
 
 def test_an_llm_error_stops_the_run() -> None:
@@ -415,6 +415,26 @@ def test_result_saves_files_that_load(tmp_path: Path, category: str) -> None:
     assert loaded == saved and loaded.ok and loaded.plan == result.plan
     frame = loaded.to_pandas()
     assert list(frame["ok"]) == [True] and "failed_stage" in frame.columns
+
+
+def test_attempts_are_numbered_from_1_everywhere(tmp_path: Path) -> None:
+    """One numbering, as people count: to_pandas, chosen, the printed lines; a result saved
+    with the old 0-based ``chosen`` loads with the same attempt chosen."""
+    script = Script(broken_format(), template("hammer"))
+    result = p2c.Pipeline(script, strategy="resample").run("hammer")
+    assert result.ok and [a.number for a in result.attempts] == [1, 2]
+    assert list(result.to_pandas()["attempt"]) == [1, 2]
+    assert result.chosen == (0, 2) and result.final is result.attempts[1]
+    assert "attempt 2" in str(result) and "attempt 0" not in str(result)
+    result.save(tmp_path / "new")
+    assert p2c.CraftResult.load(tmp_path / "new").final == result.final
+    old = json.loads((tmp_path / "new" / "attempts.json").read_text("utf-8"))
+    del old["attempt_numbering"]
+    old["chosen"] = [0, 1]  # how a result saved before numbered its second attempt
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "attempts.json").write_text(json.dumps(old), "utf-8")
+    loaded = p2c.CraftResult.load(tmp_path / "old")
+    assert loaded.chosen == (0, 2) and loaded.final == result.final
 
 
 def test_result_messages_hold_no_image_bytes(tmp_path: Path) -> None:

@@ -78,8 +78,10 @@ def test_initial_prompt_contains_every_input(prompt: Prompt) -> None:
         assert f'"{field}"' in text
     assert "the object in the image" in text
     assert text.rstrip().endswith(
-        "Output ONLY the JSON list of parts in this format, with no other text."
+        "Output the plan as one JSON list of parts in this format, in a ```json fenced block "
+        "(text around the block is ignored)."
     )
+    assert "ONLY" not in text  # one output rule, the feedback's: no "no other text" next to it
 
 
 def test_no_placeholder_is_left_unfilled(prompt: Prompt) -> None:
@@ -305,10 +307,14 @@ def test_a_request_carries_the_attempt(prompt: Prompt) -> None:
 
 
 def test_default_templates_are_the_packaged_files() -> None:
-    templates = PromptTemplates.default()
-    folder = resources.files("prompt2craft").joinpath("data", "prompts")
-    for name in ("system", "initial", "feedback"):
-        assert getattr(templates, name) == folder.joinpath(f"{name}.txt").read_text().rstrip("\n")
+    for prompt_set in ("default", "paper"):
+        templates = PromptTemplates.named(prompt_set)
+        folder = resources.files("prompt2craft").joinpath("data", "prompts", prompt_set)
+        for name in ("system", "initial", "feedback", "format", "coordinates"):
+            text = folder.joinpath(f"{name}.txt").read_text("utf-8").rstrip("\n")
+            assert getattr(templates, name) == text
+    assert PromptTemplates.default() == PromptTemplates.named("default")
+    assert PromptTemplates.paper() == PromptTemplates.named("paper")
 
 
 def test_templates_replaced_in_code_are_used(image: np.ndarray) -> None:

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 from prompt2craft.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from prompt2craft.model.rules import Rule
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,19 @@ class ParseLimits:
                 raise ConfigurationError(
                     f"ParseLimits.{item.name} must be a positive integer, got {value!r}"
                 )
+
+    def rules(self) -> tuple[Rule, ...]:
+        """The bounds an answer must keep, as the prompt states them."""
+        from prompt2craft.model.rules import Rule
+
+        return (
+            Rule(
+                ("format.too_many_parts", "format.too_large", "format.too_long"),
+                f"Size: at most {self.max_parts} parts, an answer of at most "
+                f"{self.max_bytes // 1024} KiB, names and values of at most "
+                f"{self.max_string_chars} characters.",
+            ),
+        )
 
 
 DEFAULT_LIMITS = ParseLimits()

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from prompt2craft.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from prompt2craft.model.rules import Rule
 
 Integrator = Literal["euler", "implicitfast", "implicit", "rk4"]
 Cone = Literal["pyramidal", "elliptic"]
@@ -134,6 +137,29 @@ class PhysicsSettings:
                 f"PhysicsSettings.solref_timeconst_s ({self.solref_timeconst_s:g} s) must be at "
                 f"least twice timestep_s ({self.timestep_s:g} s), or contacts become unstable"
             )
+
+    def rules(self) -> tuple[Rule, ...]:
+        """How the craft is simulated, as the prompt states it."""
+        from prompt2craft.model.rules import Rule
+
+        bearing = (
+            "without friction (a plain bearing)"
+            if self.bearing_friction == 0
+            else f"with friction {self.bearing_friction:g}"
+        )
+        return (
+            Rule(
+                (),
+                f"Physics: the craft is simulated scaled x{self.scale:g} (a 100 mm part is "
+                f"{100 * self.scale / 1000:g} m long there; figures below are at craft scale, "
+                f"in mm, unless they say 'in simulation'); every part weighs "
+                f"{self.part_mass_kg:g} kg whatever its size, under gravity "
+                f"{self.gravity_m_s2:g} m/s2, with friction {self.friction:g} on the ground and "
+                "between parts. FIXED parts move as one rigid body; NON_FIXED parts are free "
+                "and held only by their shapes, and a part inserted NON_FIXED in a hole turns "
+                f"and slides along the hole's axis {bearing}.",
+            ),
+        )
 
     @property
     def friction_vector(self) -> tuple[float, float, float]:

@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     import mujoco
     from numpy.typing import ArrayLike
 
+    from prompt2craft.model.rules import Rule
     from prompt2craft.stages.physics.mujoco_model import CraftModel
 
 
@@ -70,6 +71,32 @@ class FailureLimits:
     ground_mm: float = 0.5
     max_speed_m_s: float = 100.0
     check_every: int = 25
+
+    def rules(self) -> tuple[Rule, ...]:
+        """The failure conditions every function test shares, with these thresholds."""
+        from prompt2craft.model.rules import Rule
+
+        return (
+            Rule(
+                ("physics.separated",),
+                "In every test, measured from the start: two parts joined by a NON_FIXED "
+                f"connection must stay within {self.separation_mm:g} mm of each other and "
+                f"neither may move more than {self.slide_mm:g} mm relative to the other (turning "
+                "about its own axis and sliding along its hole's axis excepted), or they have "
+                "separated (physics.separated).",
+            ),
+            Rule(
+                ("physics.ground_contact",),
+                f"In every test: a part farther than {self.ground_mm:g} mm from the ground at "
+                "the start must never touch it (physics.ground_contact).",
+            ),
+            Rule(
+                ("physics.unstable",),
+                "A simulation that diverges (a part faster than "
+                f"{self.max_speed_m_s:g} m/s in simulation) fails physics.unstable: avoid "
+                "parts wedged into each other and tiny parts between heavy ones.",
+            ),
+        )
 
 
 class _Stop(Exception):

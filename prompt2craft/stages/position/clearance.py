@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.reports import Failure, StageReport
 from prompt2craft.stages.position.contacts import distance
 from prompt2craft.stages.position.shapes import PartShapes, aabb_overlap
 from prompt2craft.stages.validation import ValidationContext, Validator, ValidatorStage, validators
+
+if TYPE_CHECKING:
+    from prompt2craft.model.rules import Rule
 
 MAX_LISTED = 20
 """Pairs listed by name (closest first); the rest are counted."""
@@ -41,6 +44,20 @@ class ClearanceCheck(Validator):
             raise ConfigurationError(f"clearance min_gap_mm must be > 0 mm, got {min_gap_mm!r}")
         self.min_gap_mm = float(min_gap_mm)
         self.fail = bool(fail)
+
+    def rules(self) -> tuple[Rule, ...]:
+        """The clearance rule when it fails a plan (advisory: a warning only, no rule)."""
+        from prompt2craft.model.rules import Rule
+
+        if not self.fail:
+            return ()
+        return (
+            Rule(
+                ("position.clearance",),
+                f"Clearance: parts that no connection joins must stay at least "
+                f"{self.min_gap_mm:g} mm apart (position.clearance), e.g. a wheel and the body.",
+            ),
+        )
 
     def check(self, context: ValidationContext) -> StageReport:
         """Measure every unconnected pair that comes within ``min_gap_mm``."""

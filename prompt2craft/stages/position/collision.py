@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from prompt2craft.errors import internal_errors
 from prompt2craft.model.assembly import AXES, Assembly, PosedPart
@@ -67,6 +67,9 @@ with the manifold kernel, which uses the same polygon count for every circle) an
 real overlap deeper than the tolerance over a patch wider than it. (The engineering notes'
 1e-8 m³ = 10 mm³ was a margin for mismatched meshes; it would hide a 0.05 mm x 200 mm² overlap.)
 """
+
+if TYPE_CHECKING:
+    from prompt2craft.model.rules import Rule
 
 
 @dataclass(frozen=True)
@@ -209,6 +212,21 @@ class CollisionCheck(Validator):
 
     def __init__(self, *, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> None:
         self.tolerance_mm = tolerance_option(tolerance_mm, "collision")
+
+    def rules(self) -> tuple[Rule, ...]:
+        """The collision rule, with this check's tolerance."""
+        from prompt2craft.model.rules import Rule
+
+        return (
+            Rule(
+                ("position.collision",),
+                "Collisions: no two parts may overlap by more than "
+                f"{self.tolerance_mm:g} mm, connected or not (position.collision); touching is "
+                "fine, and a part may pass through another only inside a hole cut for it. Check "
+                "parts that are not connected too: a wheel against the body, a leg through a "
+                "shelf.",
+            ),
+        )
 
     def check(self, context: ValidationContext) -> StageReport:
         """Test every pair of parts of ``context.assembly``."""

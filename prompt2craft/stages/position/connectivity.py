@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from prompt2craft.model.reports import Failure, StageReport
 from prompt2craft.stages.validation import ValidationContext, Validator, ValidatorStage, validators
 from prompt2craft.suggest import quoted
+
+if TYPE_CHECKING:
+    from prompt2craft.model.rules import Rule
 
 
 class ConnectivityCheck(Validator):
@@ -17,6 +20,18 @@ class ConnectivityCheck(Validator):
     """
 
     stage: ClassVar[ValidatorStage] = "position"
+
+    def rules(self) -> tuple[Rule, ...]:
+        """The one-assembly rule."""
+        from prompt2craft.model.rules import Rule
+
+        return (
+            Rule(
+                ("position.disconnected",),
+                "One assembly: the declared connections must join every part into one craft "
+                "(position.disconnected); parts that only touch are not connected.",
+            ),
+        )
 
     def check(self, context: ValidationContext) -> StageReport:
         """Find the connected groups of ``context.assembly`` (or of the plan, before placement)."""

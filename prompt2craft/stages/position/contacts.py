@@ -10,7 +10,7 @@ A coal query or a kernel call that raises is an ``InternalError``, never a skipp
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from prompt2craft.errors import internal_errors
 from prompt2craft.model.assembly import AXES, Assembly, AssemblyConnection, HoleCut, PosedPart
@@ -30,6 +30,9 @@ from prompt2craft.stages.validation import ValidationContext, Validator, Validat
 
 DEFAULT_TOLERANCE_MM = 0.05
 """Largest gap (mm) between two parts that still counts as touching."""
+
+if TYPE_CHECKING:
+    from prompt2craft.model.rules import Rule
 
 
 def distance(
@@ -83,6 +86,27 @@ class ContactsCheck(Validator):
 
     def __init__(self, *, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> None:
         self.tolerance_mm = tolerance_option(tolerance_mm, "contacts")
+
+    def rules(self) -> tuple[Rule, ...]:
+        """The contact rules, with this check's tolerance."""
+        from prompt2craft.model.rules import Rule
+
+        tolerance = f"{self.tolerance_mm:g} mm"
+        return (
+            Rule(
+                ("position.contact_gap", "position.contact_edge_only"),
+                "Surface connections must really touch once placed: at most "
+                f"{tolerance} apart (position.contact_gap), and two cuboids must share an "
+                "area of their faces, not only an edge or a corner "
+                "(position.contact_edge_only).",
+            ),
+            Rule(
+                ("position.insert_outside_hole",),
+                "Inserted connections: the part must sit in its hole once placed, its centre on "
+                f"the hole's axis (within {tolerance}) and reaching into the hole along the "
+                "axis (position.insert_outside_hole).",
+            ),
+        )
 
     def check(self, context: ValidationContext) -> StageReport:
         """Check every connection of ``context.assembly``."""

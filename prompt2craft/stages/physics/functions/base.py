@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     import mujoco
     import numpy as np
 
+    from prompt2craft.model.rules import Rule
     from prompt2craft.stages.physics.mujoco_model import SpecParts
     from prompt2craft.stages.physics.simulation import Simulation
 from prompt2craft.registry import Registry
@@ -67,6 +68,11 @@ paper configuration keep their meaning. Ask for a newer one by its full name (``
 
 
 T = TypeVar("T")
+
+
+def in_simulation(metres: float, scale: float) -> str:
+    """A simulation length as the rules state it: ``1 m in simulation (100 mm of the craft)``."""
+    return f"{metres:g} m in simulation ({metres * 1000 / scale:g} mm of the craft)"
 
 
 class Outcome(BaseModel):
@@ -127,6 +133,21 @@ class FunctionTest(Component):
     def describe(self) -> str:
         """What this test checks, for the LLM; override when it depends on the options."""
         return type(self).description
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """Every rule of this test that decides a verdict, stated for the prompt's ``$rules``.
+
+        The default states none: the prompt already gives ``describe()`` (its
+        ``$function_description``). The built-in tests override it with one rule per failure
+        code, generated from their options (``tests/prompt/test_rules.py`` fails when one of
+        their codes or options has no sentence); override it in your own test to state its
+        thresholds the same way.
+
+        Args:
+            scale: The simulation's scale factor (``PhysicsSettings.scale``), so thresholds in
+                simulation metres are also stated at craft scale (mm).
+        """
+        return ()
 
     def customize(self, spec: mujoco.MjSpec, parts: SpecParts) -> None:
         """Add to the model before it is compiled (default: nothing)."""

@@ -10,7 +10,12 @@ import numpy as np
 
 from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart, Vec3
 from prompt2craft.model.plan import Face
-from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
+from prompt2craft.model.rules import Rule
+from prompt2craft.stages.physics.functions.base import (
+    FunctionTest,
+    Outcome,
+    function_tests,
+)
 from prompt2craft.stages.physics.simulation import Simulation
 
 if TYPE_CHECKING:
@@ -78,6 +83,41 @@ class HitTest(FunctionTest):
         self.settle_s = settle_s
 
     # ------------------------------------------------------------------ setup
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """The hit parts, the grip, the peg and the verdicts, with this test's options."""
+        return (
+            Rule(
+                (),
+                "Hit test: every part with exec_function true is a hit part (none: the first "
+                "part). The craft is held at its grip: the part farthest from the hit parts "
+                "along the connections (most connections in between; ties: the part whose "
+                "centre is farthest from them, then the first in the plan), like a hand on a "
+                "handle; every other part hangs on it through the connections. Under each hit "
+                "part, at the point of its bottom face with the most room (nothing else below "
+                "it, away from the face's edges and from holes opening there), a peg "
+                f"{self.peg_length_mm:g} mm long (radius 40 % of that room, 2 to 10 mm) is held "
+                f"without gravity {self.peg_above_mm:g} mm above a hole ({self.clearance_mm:g} "
+                "mm radial clearance) in a fixed pillar, its top "
+                f"{self.gap_mm:g} mm under the hit part. After {self.settle_s:g} s the grip is "
+                f"moved straight down at {self.speed_m_s:g} m/s in simulation "
+                f"({self.speed_m_s * 1000 / scale:g} mm of the craft per second) until the hit "
+                f"parts' bottoms are {self.stop_mm:g} mm above their "
+                "pillars. So a hit part's bottom face needs room with nothing below it, like a "
+                "hammer head reaching past its handle.",
+            ),
+            Rule(
+                ("physics.hit.missed",),
+                "Hit: each hit part must be the first part to touch its peg (physics.hit.missed).",
+            ),
+            Rule(
+                ("physics.hit.peg_fell", "physics.hit.not_driven"),
+                "Hit: each peg must end in its hole, at least "
+                f"{self.min_insertion:.0%} of its length deep (physics.hit.not_driven), not "
+                "knocked off (its bottom more than 1 mm outside the hole, or tilted more than "
+                f"{self.max_tilt_deg:g} degrees: physics.hit.peg_fell).",
+            ),
+        )
 
     def customize(self, spec: mujoco.MjSpec, parts: SpecParts) -> None:
         import mujoco
@@ -241,9 +281,9 @@ class HitTest(FunctionTest):
             return (
                 "physics.hit.missed",
                 f"Held at '{self.grip_part}' and moved down onto the peg, the hit part '{name}' "
-                f"did not strike it: {who} touched the peg first. The hit part needs a free "
-                f"bottom face with nothing below it (e.g. a hammer head reaching past its "
-                f"handle).",
+                f"did not strike it: {who} touched the peg first. Give '{name}' a free bottom "
+                f"face with nothing below it, lower than every other part (e.g. a hammer head "
+                f"reaching past its handle).",
             )
         hole_radius = peg["peg_radius_mm"] + self.clearance_mm
         if peg["peg_offset_mm"] > hole_radius + 1.0 or peg["peg_tilt_deg"] > self.max_tilt_deg:
@@ -251,8 +291,10 @@ class HitTest(FunctionTest):
                 "physics.hit.peg_fell",
                 f"'{name}' struck the peg but knocked it off the hole (its end "
                 f"{peg['peg_offset_mm']:.1f} mm off the hole's axis, tilted "
-                f"{peg['peg_tilt_deg']:.0f} degrees). The hit part should come down flat and "
-                f"square on the peg.",
+                f"{peg['peg_tilt_deg']:.0f} degrees; at most {hole_radius + 1.0:.1f} mm off "
+                f"and {self.max_tilt_deg:g} degrees passes). Give '{name}' a flat bottom face "
+                f"that comes down level and square on the peg (not a curved side or an "
+                f"edge).",
             )
         if peg["peg_depth_mm"] < required:
             return (

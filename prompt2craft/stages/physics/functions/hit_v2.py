@@ -17,6 +17,7 @@ import numpy as np
 
 from prompt2craft.model.assembly import Assembly, HoleCut, PosedPart, Vec3
 from prompt2craft.model.plan import Face
+from prompt2craft.model.rules import Rule
 from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
 from prompt2craft.stages.physics.simulation import Simulation
 
@@ -103,6 +104,59 @@ class HitSwingTest(FunctionTest):
         self.max_glance_deg = max_glance_deg
 
     # ------------------------------------------------------------------ setup
+
+    def handle_rule(self) -> str:
+        """Which part is the handle, as the prompt states it (``_handle_of``)."""
+        return (
+            "the handle is the part farthest from the hit part along the connections (most "
+            "connections in between; ties: the part whose centre is farthest from the hit "
+            "part's, then the first name in alphabetical order)"
+        )
+
+    def resistance_rule(self) -> str:
+        """What the peg resists with, as the prompt states it."""
+        return f"a resistance of {self.resistance_n:g} N (a nail in wood)"
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """The handle, the swing, the peg and the verdicts, with this test's options."""
+        return (
+            Rule(
+                (),
+                "Hit test: the hit part is the first part with exec_function true; "
+                f"{self.handle_rule()}. The pivot is the centre of the handle's end face away "
+                "from the hit part (where a hand holds a hammer); the strike face is the face "
+                "of the hit part reaching farthest from the handle's long axis, at right angles "
+                "to it, struck at its point with the most room. The craft turns about a "
+                f"horizontal hinge at the pivot, starting {self.swing_angle_deg:g} degrees "
+                f"before the blow at {self.swing_speed_rad_s:g} rad/s, then nothing drives it "
+                "(gravity compensated); the strike face comes down onto a peg "
+                f"{self.peg_length_mm:g} mm long standing {self.peg_exposed:.0%} of its length "
+                f"out of a hole ({self.clearance_mm:g} mm radial clearance) against "
+                f"{self.resistance_rule()}; the test ends {self.follow_s:g} s after the blow.",
+            ),
+            Rule(
+                ("physics.hit.no_handle",),
+                "Hit: the hit part must be connected to a handle (physics.hit.no_handle).",
+            ),
+            Rule(
+                ("physics.hit.swing_missed",),
+                "Hit: the hit part must be the first part to touch the peg "
+                "(physics.hit.swing_missed).",
+            ),
+            Rule(
+                ("physics.hit.glancing_blow",),
+                "Hit: at the blow the hit part must move at most "
+                f"{self.max_glance_deg:g} degrees off the peg's axis, a square blow "
+                "(physics.hit.glancing_blow): a head that reaches far from the handle's axis "
+                "compared with its distance along it glances off.",
+            ),
+            Rule(
+                ("physics.hit.weak_blow",),
+                "Hit: the peg must end at least "
+                f"{self.min_insertion:.0%} of its length inside the hole "
+                "(physics.hit.weak_blow).",
+            ),
+        )
 
     def handle_of(self, assembly: Assembly, hit: str) -> str | None:
         """The part gripped as the handle: the part farthest from ``hit`` along the connections
@@ -365,7 +419,7 @@ class HitSwingTest(FunctionTest):
                 code="physics.hit.glancing_blow",
                 message=(
                     f"Swung by '{self.handle}', '{self.hit_part}' struck the peg "
-                    f"{self.glance_deg:.0f} degrees off its axis (at most "
+                    f"{self.glance_deg:.1f} degrees off its axis (at most "
                     f"{self.max_glance_deg:g} allowed): its striking face is "
                     f"{self.reach_mm:.0f} mm to the side of the handle but only "
                     f"{self.lever_mm:.0f} mm along it, so it slides across the peg. Make the "

@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from prompt2craft.model.assembly import Assembly, PosedPart
+from prompt2craft.model.rules import Rule
 from prompt2craft.stages.physics.functions.base import Outcome, function_tests
 from prompt2craft.stages.physics.functions.hit_v2 import _LABELS, HitSwingTest
 from prompt2craft.stages.physics.simulation import Simulation
@@ -165,6 +166,58 @@ class HitStrictTest(HitSwingTest):
         )
 
     # ------------------------------------------------------------------ setup
+
+    def handle_rule(self) -> str:
+        """Which part is the handle (``grip_part``), as the prompt states it."""
+        return (
+            "the handle is the longest part (a cylinder's length, else its longest extent) "
+            "connected to the hit part, directly or through other parts (ties: the farthest "
+            "along the connections, then the centre farthest from the hit part's, then the "
+            "first name in alphabetical order)"
+        )
+
+    def resistance_rule(self) -> str:
+        """The peg's resistance, scaled with the lever's square."""
+        return (
+            f"a resistance of {self.reference_resistance_n:g} N x (lever / "
+            f"{self.reference_lever_mm:g} mm) squared, the lever being the strike point's "
+            "distance from the pivot (the swing's energy grows with it)"
+        )
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """v2's rules with the handle, head and slip bounds of this test."""
+        return (
+            *super().rules(scale=scale)[:1],
+            Rule(
+                ("physics.hit.short_handle",),
+                "Hit, before simulating: the handle's free length (from the pivot to the "
+                f"nearest point of the head, along the handle) at least {self.min_grip_mm:g} mm "
+                f"and {self.min_grip_ratio:g} x the head's longest extent "
+                "(physics.hit.short_handle).",
+            ),
+            Rule(
+                ("physics.hit.thin_head", "physics.hit.round_face"),
+                f"Hit, before simulating: the strike face at least {self.min_face_mm:g} mm on "
+                "its smaller side (physics.hit.thin_head) and flat: a cylinder head strikes "
+                "with its flat end, not its round side (physics.hit.round_face).",
+            ),
+            Rule(
+                ("physics.hit.no_overhang", "physics.hit.head_along_handle"),
+                "Hit, before simulating: the strike face at least "
+                f"{self.min_overhang_mm:g} mm beyond the handle's side in the striking direction "
+                "(physics.hit.no_overhang), and the head (the hit part and the parts FIXED to it "
+                "directly, not the handle) reaching at least as far in the striking direction "
+                "as along the handle: a head across the end of its handle "
+                "(physics.hit.head_along_handle).",
+            ),
+            Rule(
+                ("physics.hit.head_slid",),
+                "Hit: during the swing the hit part may move at most "
+                f"{self.max_slip_mm:g} mm relative to the handle, along a hole's axis too "
+                "(physics.hit.head_slid): fix the head to the handle.",
+            ),
+            *super().rules(scale=scale)[1:],
+        )
 
     def handle_of(self, assembly: Assembly, hit: str) -> str | None:
         """The handle is the longest part connected to the head (``grip_part``), not the

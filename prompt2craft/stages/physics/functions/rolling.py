@@ -7,7 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
+from prompt2craft.model.rules import Rule
+from prompt2craft.stages.physics.functions.base import (
+    FunctionTest,
+    Outcome,
+    function_tests,
+    in_simulation,
+)
 from prompt2craft.stages.physics.simulation import Simulation
 
 
@@ -23,7 +29,7 @@ class RollingTest(FunctionTest):
     Success: every ``exec_function`` part turns at least ``min_turns`` full rotations about its
     own axis (a cylinder's axis; Y for a cuboid), the pushed part travels at least
     ``min_distance_m`` forward (simulation scale, m), and its sideways drift is at most
-    ``max_veer`` times the forward distance (0.2: about 11 degrees off straight).
+    ``max_veer`` times the forward distance (default 0.05: about 3 degrees off straight).
     Failures: ``physics.rolling.not_enough_rotation``, ``physics.rolling.not_enough_distance``,
     ``physics.rolling.veered``.
     """
@@ -55,6 +61,30 @@ class RollingTest(FunctionTest):
             f"exec_function true must turn at least {turns}, and the craft must travel at "
             f"least {self.min_distance_m:g} m forward (in simulation, where the craft is scaled "
             "x10) without veering to the side."
+        )
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """The pushed part, the rotations, the distance and the straightness, with this test's
+        options."""
+        return (
+            Rule((), push_rule(self)),
+            Rule(
+                ("physics.rolling.not_enough_rotation",),
+                "Rolling: every part with exec_function true must turn at least "
+                f"{self.min_turns:g} full rotation(s) about its own axis (a cylinder's axis; Y "
+                "for a cuboid) from the start (physics.rolling.not_enough_rotation).",
+            ),
+            Rule(
+                ("physics.rolling.not_enough_distance",),
+                "Rolling: the pushed part must travel at least "
+                f"{in_simulation(self.min_distance_m, scale)} forward from the start "
+                "(physics.rolling.not_enough_distance).",
+            ),
+            Rule(
+                ("physics.rolling.veered",),
+                "Rolling: at the end its sideways drift may be at most "
+                f"{self.max_veer:g} x the forward distance (physics.rolling.veered).",
+            ),
         )
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
@@ -120,9 +150,12 @@ class RollingTest(FunctionTest):
                 ok=False,
                 code="physics.rolling.not_enough_distance",
                 message=(
-                    f"Pushed forward with {self.force:.0f} N, the craft travelled only "
-                    f"{forward:.2f} m (at least {self.min_distance_m:g} m needed): something "
-                    f"drags on the ground or blocks the wheels."
+                    f"Pushed forward at '{self.pushed}' with {self.force:.0f} N, the craft "
+                    f"travelled only {forward:.2f} m (at least {self.min_distance_m:g} m "
+                    f"needed) while its wheels {', '.join(repr(n) for n in turns)} turned: "
+                    f"something drags on the ground or blocks the wheels. Keep every part but "
+                    f"the wheels clear of the ground and let the wheels turn freely on their "
+                    f"axles."
                 ),
                 measurements=measurements,
             )
@@ -132,12 +165,28 @@ class RollingTest(FunctionTest):
                 code="physics.rolling.veered",
                 message=(
                     f"The craft veered: {drift:.2f} m sideways over {forward:.2f} m forward "
-                    f"(at most {self.max_veer:g} x the distance). Make the wheels and axles "
-                    f"symmetric left-right and aligned with the FRONT_BACK direction."
+                    f"(at most {self.max_veer:g} x the distance passes). Make the wheels "
+                    f"{', '.join(repr(n) for n in turns)} and their axles symmetric left-right "
+                    f"and aligned with the FRONT_BACK direction, and keep every other part off "
+                    f"the ground."
                 ),
                 measurements=measurements,
             )
         return Outcome(ok=True, measurements=measurements)
+
+
+def push_rule(test: Any) -> str:
+    """How a rolling test pushes (``settle_s``, ``force_per_kg_n``, ``duration_s``) and which
+    part it pushes, as the prompt states it (the choice ``initialize`` makes)."""
+    return (
+        f"Rolling test: the craft stands on the ground; after {test.settle_s:g} s a constant "
+        f"forward (+X) force of {test.force_per_kg_n:g} N per kg of craft (every part weighs "
+        f"the same) pushes, until the test ends at {test.duration_s:g} s, at the centre of mass "
+        "of the rigid body holding the pushed part: the part named in the most connections "
+        "(the entries it declares plus the entries of other parts naming it: a connection "
+        "written on both parts counts twice; ties: the first in the plan), e.g. an axle that "
+        "two wheels and a support connect to outranks a deck with two supports."
+    )
 
 
 def _rotation_vector(rotation: np.ndarray) -> np.ndarray:

@@ -14,7 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
+from prompt2craft.model.rules import Rule
+from prompt2craft.stages.physics.functions.base import (
+    FunctionTest,
+    Outcome,
+    function_tests,
+    in_simulation,
+)
 from prompt2craft.stages.physics.simulation import Simulation
 
 
@@ -72,6 +78,42 @@ class RollingPathTest(FunctionTest):
             f"and stay straight all the way (heading within {self.max_heading_deg:g} degrees, "
             "no swerving, even if it comes back), and only the parts with exec_function true "
             "(the wheels) may touch the ground."
+        )
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """The pushed part, the wheels on the ground, the rotations, the distance and the
+        straight path, with this test's options."""
+        # Not at the top: rolling.py registers rolling.v1, which loads the built-ins (v3
+        # imports this module).
+        from prompt2craft.stages.physics.functions.rolling import push_rule
+
+        return (
+            Rule((), push_rule(self)),
+            Rule(
+                ("physics.rolling.dragged",),
+                "Rolling: from the moment the push begins, only parts with exec_function true "
+                "(the wheels) may touch the ground (physics.rolling.dragged).",
+            ),
+            Rule(
+                ("physics.rolling.not_enough_rotation",),
+                "Rolling: every part with exec_function true must turn at least "
+                f"{self.min_turns:g} full rotation(s) about its own axis (a cylinder's axis; Y "
+                "for a cuboid) from the start (physics.rolling.not_enough_rotation).",
+            ),
+            Rule(
+                ("physics.rolling.not_enough_distance",),
+                "Rolling: the pushed part must travel at least "
+                f"{in_simulation(self.min_distance_m, scale)} forward from the start "
+                "(physics.rolling.not_enough_distance).",
+            ),
+            Rule(
+                ("physics.rolling.swerved",),
+                "Rolling, sampled every 50 ms along the whole path: the pushed part's sideways "
+                f"offset from where the push began at most {self.max_veer:g} x the forward "
+                "distance travelled in the end, and its heading (the yaw of its left-right "
+                f"axis) within {self.max_heading_deg:g} degrees of the start "
+                "(physics.rolling.swerved, even if it comes back).",
+            ),
         )
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:
@@ -180,9 +222,12 @@ class RollingPathTest(FunctionTest):
                 ok=False,
                 code="physics.rolling.not_enough_distance",
                 message=(
-                    f"Pushed forward with {self.force:.0f} N, the craft travelled only "
-                    f"{forward:.2f} m (at least {self.min_distance_m:g} m needed): something "
-                    f"drags on the ground or blocks the wheels."
+                    f"Pushed forward at '{self.pushed}' with {self.force:.0f} N, the craft "
+                    f"travelled only {forward:.2f} m (at least {self.min_distance_m:g} m "
+                    f"needed) while its wheels {', '.join(repr(n) for n in turns)} turned: "
+                    f"something drags on the ground or blocks the wheels. Keep every part but "
+                    f"the wheels clear of the ground and let the wheels turn freely on their "
+                    f"axles."
                 ),
                 measurements=measurements,
             )
@@ -194,9 +239,10 @@ class RollingPathTest(FunctionTest):
                     f"The craft did not roll straight: along its {forward:.2f} m path it went up "
                     f"to {self.max_offset:.2f} m sideways (at most {self.max_veer:g} x the "
                     f"distance) and turned up to {self.max_heading:.1f} degrees (at most "
-                    f"{self.max_heading_deg:g}), ending {drift:.2f} m off. Make the wheels and "
-                    f"axles the same size and symmetric left-right, aligned with the FRONT_BACK "
-                    f"direction, and the craft balanced between them."
+                    f"{self.max_heading_deg:g}), ending {drift:.2f} m off. Make the wheels "
+                    f"{', '.join(repr(n) for n in turns)} and their axles the same size and "
+                    f"symmetric left-right, aligned with the FRONT_BACK direction, and the craft "
+                    f"balanced between them."
                 ),
                 measurements=measurements,
             )

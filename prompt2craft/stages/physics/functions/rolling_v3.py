@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from prompt2craft.model.assembly import Assembly, PosedPart
+from prompt2craft.model.rules import Rule
 from prompt2craft.stages.physics.functions.base import Outcome, function_tests
 from prompt2craft.stages.physics.functions.rolling_v2 import RollingPathTest, _rotation_vector
 from prompt2craft.stages.physics.simulation import Simulation
@@ -156,6 +157,46 @@ class RollingUprightTest(RollingPathTest):
             "at the back, not one axle)."
         )
 
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """v2's rules with the stance, the body and its tilt, and turns relative to the body."""
+        inherited = {rule.codes: rule for rule in super().rules(scale=scale)}
+        return (
+            inherited[()],
+            Rule(
+                ("physics.rolling.no_stance",),
+                "Rolling, before simulating: at rest the craft's centre of mass (every part "
+                f"weighs the same) must lie at least {self.min_stance_mm:g} mm inside the area, "
+                "seen from above, that its ground contacts span (a lying cylinder touches along "
+                "a line, a cuboid with its bottom face): wheels at the front and at the back, "
+                "not one axle, a spool or a log (physics.rolling.no_stance).",
+            ),
+            Rule(
+                ("physics.rolling.body_grounded", "physics.rolling.tipped"),
+                "Rolling: the body is the part with the most connections (counted as for the "
+                "pushed part) that does not turn with a wheel (its rigid body holds no part "
+                "with exec_function true) and is not hidden in the wheels (at most "
+                f"{self.max_enclosed:.0%} of its bounding box inside the wheels' bodies); the "
+                "pushed part when there is none. From the start, the body must never touch the "
+                "ground (physics.rolling.body_grounded) and must stay upright, its tilt "
+                f"(pitch and roll) at most {self.max_tilt_deg:g} degrees "
+                "(physics.rolling.tipped).",
+            ),
+            Rule(
+                ("physics.rolling.dragged",),
+                "Rolling: from the start, only parts with exec_function true (the wheels) may "
+                "touch the ground (physics.rolling.dragged).",
+            ),
+            Rule(
+                ("physics.rolling.not_enough_rotation", "physics.rolling.turns_with_body"),
+                "Rolling: every part with exec_function true must turn at least "
+                f"{self.min_turns:g} full rotation(s) about its own axis "
+                "(physics.rolling.not_enough_rotation), relative to the body, not only with it "
+                "(physics.rolling.turns_with_body).",
+            ),
+            inherited[("physics.rolling.not_enough_distance",)],
+            inherited[("physics.rolling.swerved",)],
+        )
+
     def stance(self, assembly: Assembly, ground_mm: float) -> Outcome | None:
         """At rest (t = 0) the craft's centre of mass must lie at least ``min_stance_mm``
         inside the plan-view hull of its ground contacts; a failing ``Outcome`` or None."""
@@ -178,7 +219,8 @@ class RollingUprightTest(RollingPathTest):
             code="physics.rolling.no_stance",
             message=(
                 f"At rest the craft does not stand on its wheels: its centre of mass is "
-                f"{margin:.1f} mm inside the area its ground contacts span ("
+                f"{margin:.1f} mm inside the area its ground contacts ("
+                f"{', '.join(repr(part.name) for part in grounded) or 'none'}) span ("
                 f"{extent[0]:.0f} mm front to back, {extent[1]:.0f} mm across; at least "
                 f"{self.min_stance_mm:g} mm inside is needed), so it stays up only by balance, "
                 f"like a single axle or a lone drum. Put wheels at the front and at the back "

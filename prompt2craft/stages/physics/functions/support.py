@@ -8,7 +8,13 @@ from typing import Any
 import numpy as np
 
 from prompt2craft.model.reports import Failure
-from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
+from prompt2craft.model.rules import Rule
+from prompt2craft.stages.physics.functions.base import (
+    FunctionTest,
+    Outcome,
+    function_tests,
+    in_simulation,
+)
 from prompt2craft.stages.physics.simulation import Simulation, _Stop
 
 
@@ -56,7 +62,28 @@ class SupportTest(FunctionTest):
         return (
             "A downward force is pushed continuously on the top surfaces of the parts with "
             "exec_function true; every part and the whole craft must move less than "
-            f"{self.max_displacement_m * 100:g} cm from where it starts, settling included."
+            f"{self.max_displacement_m * 100:g} cm from where it starts (in simulation, where "
+            "the craft is scaled x10), settling included."
+        )
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """The load and the displacement limit, with this test's options."""
+        return (
+            Rule(
+                (),
+                "Support test: the craft stands on the ground under gravity; after "
+                f"{self.settle_s:g} s a downward force of {self.force_n:g} N pushes on the top "
+                "face of every part with exec_function true, at its centre moved by a random "
+                f"offset of up to {self.jitter_mm:g} mm, until the test ends at "
+                f"{self.duration_s:g} s.",
+            ),
+            Rule(
+                ("physics.support.moved", "physics.support.tipped"),
+                "Support: every part and the whole craft must stay within "
+                f"{in_simulation(self.max_displacement_m, scale)} of where it was at the "
+                "start, settling included (physics.support.moved; physics.support.tipped when "
+                f"a loaded part also turned more than {self.max_tilt_deg:g} degrees).",
+            ),
         )
 
     def initialize(self, sim: Simulation, rng: np.random.Generator) -> None:

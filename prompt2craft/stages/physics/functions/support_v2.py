@@ -13,7 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from prompt2craft.stages.physics.functions.base import FunctionTest, Outcome, function_tests
+from prompt2craft.model.rules import Rule
+from prompt2craft.stages.physics.functions.base import (
+    FunctionTest,
+    Outcome,
+    function_tests,
+    in_simulation,
+)
 from prompt2craft.stages.physics.simulation import Simulation
 
 # Load points as fractions of the half extents (x, y): the centre, then around the rim.
@@ -72,8 +78,33 @@ class SupportEdgeTest(FunctionTest):
             f"A downward force of {self.force_n:g} N, with a small sideways push, is moved over "
             "the top surfaces of the parts with exec_function true: their centres, then points "
             "near their edges and corners; every part must move less than "
-            f"{self.max_displacement_m * 100:g} cm, so the supports (legs, panels) must reach "
-            "out under the corners, not stand only in the middle."
+            f"{self.max_displacement_m * 100:g} cm (in simulation, where the craft is scaled "
+            "x10), so the supports (legs, panels) must reach out under the corners, not stand "
+            "only in the middle."
+        )
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """The walking edge load and the displacement limit, with this test's options."""
+        return (
+            Rule(
+                (),
+                f"Support test: the craft stands on the ground; after {self.settle_s:g} s a "
+                f"force of {self.force_n:g} N down plus {self.lateral:g} x that sideways "
+                "pushes on the top face of every loaded part, at one point at a time for "
+                f"{self.hold_s:g} s each: the centre, then the four edge midpoints and the four "
+                f"corners, {self.inset:.0%} of the face's size in from its edges (sideways "
+                f"outwards), each moved by a random offset of up to {self.jitter_mm:g} mm. The "
+                "supports (legs, panels) must reach out under the corners.",
+            ),
+            Rule(
+                ("physics.support.tipped", "physics.support.slid", "physics.support.gave_way"),
+                "Support: every part must stay within "
+                f"{in_simulation(self.max_displacement_m, scale)} of where it was at the "
+                "start, settling included; the part that moved most names the failure: "
+                f"physics.support.tipped (it turned more than {self.max_tilt_deg:g} degrees), "
+                "physics.support.slid (mostly sideways), physics.support.gave_way (mostly "
+                "down).",
+            ),
         )
 
     def loaded_parts(self, sim: Simulation) -> list[str]:

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from prompt2craft.model.assembly import Assembly, PosedPart
+from prompt2craft.model.rules import Rule
 from prompt2craft.stages.physics.functions.base import Outcome, function_tests
 from prompt2craft.stages.physics.functions.support_v2 import SupportEdgeTest
 from prompt2craft.stages.physics.simulation import Simulation
@@ -186,6 +187,31 @@ class SupportRaisedTest(SupportEdgeTest):
                 "the top surfaces of the parts with exec_function true",
                 "that surface and the parts with exec_function true",
             )
+        )
+
+    def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
+        """v2's load on the top surfaces found from the geometry, raised and supported."""
+        return (
+            Rule(
+                ("physics.support.no_surface",),
+                "Support, before simulating: the loaded surfaces are found from the geometry, "
+                "whatever is flagged: a part's flat top face (a cuboid, or a cylinder standing "
+                f"on its axis) at least {self.min_surface_mm:g} mm wide both ways is a surface; "
+                "the top surfaces are those whose uncovered area (nothing over it seen from "
+                f"above) is at least {self.min_area_fraction:.0%} of the largest uncovered one, "
+                "at any height (physics.support.no_surface without any). The top surfaces and "
+                "the parts with exec_function true are loaded.",
+            ),
+            Rule(
+                ("physics.support.not_raised", "physics.support.unsupported"),
+                "Support, before simulating: each top surface's part must have its bottom at "
+                f"least {self.min_raise_mm:g} mm and {self.min_raise_fraction:.0%} of the "
+                "craft's height above the ground (physics.support.not_raised), and a part under "
+                f"it or beside it reaching lower must touch it (within {self.touch_mm:g} mm) and "
+                "lead, through touching parts, to one on the ground "
+                "(physics.support.unsupported).",
+            ),
+            *super().rules(scale=scale),
         )
 
     def geometry(self, assembly: Assembly, ground_mm: float) -> Outcome | None:
