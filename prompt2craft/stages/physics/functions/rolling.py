@@ -67,19 +67,7 @@ class RollingTest(FunctionTest):
         """The pushed part, the rotations, the distance and the straightness, with this test's
         options."""
         return (
-            Rule((), push_rule(self)),
-            Rule(
-                ("physics.rolling.not_enough_rotation",),
-                "Rolling: every part with exec_function true must turn at least "
-                f"{self.min_turns:g} full rotation(s) about its own axis (a cylinder's axis; Y "
-                "for a cuboid) from the start (physics.rolling.not_enough_rotation).",
-            ),
-            Rule(
-                ("physics.rolling.not_enough_distance",),
-                "Rolling: the pushed part must travel at least "
-                f"{in_simulation(self.min_distance_m, scale)} forward from the start "
-                "(physics.rolling.not_enough_distance).",
-            ),
+            *rolling_rules(self, scale),
             Rule(
                 ("physics.rolling.veered",),
                 "Rolling: at the end its sideways drift may be at most "
@@ -175,18 +163,32 @@ class RollingTest(FunctionTest):
         return Outcome(ok=True, measurements=measurements)
 
 
-def push_rule(test: Any) -> str:
-    """How a rolling test pushes (``settle_s``, ``force_per_kg_n``, ``duration_s``) and which
-    part it pushes, as the prompt states it (the choice ``initialize`` makes)."""
-    return (
+def rolling_rules(test: Any, scale: float) -> tuple[Rule, Rule, Rule]:
+    """The rules every rolling version shares, from its options (``settle_s``,
+    ``force_per_kg_n``, ``duration_s``, ``min_turns``, ``min_distance_m``): how it pushes and
+    which part (the choice ``initialize`` makes), the rotations, the distance."""
+    push = Rule(
+        (),
         f"Rolling test: the craft stands on the ground; after {test.settle_s:g} s a constant "
         f"forward (+X) force of {test.force_per_kg_n:g} N per kg of craft (every part weighs "
         f"the same) pushes, until the test ends at {test.duration_s:g} s, at the centre of mass "
         "of the rigid body holding the pushed part: the part named in the most connections "
         "(the entries it declares plus the entries of other parts naming it: a connection "
         "written on both parts counts twice; ties: the first in the plan), e.g. an axle that "
-        "two wheels and a support connect to outranks a deck with two supports."
+        "two wheels and a support connect to outranks a deck with two supports.",
     )
+    rotation = Rule(
+        ("physics.rolling.not_enough_rotation",),
+        "Rolling: every part with exec_function true must turn at least "
+        f"{test.min_turns:g} full rotation(s) about its own axis (a cylinder's axis; Y for a "
+        "cuboid) from the start (physics.rolling.not_enough_rotation).",
+    )
+    distance = Rule(
+        ("physics.rolling.not_enough_distance",),
+        f"Rolling: the pushed part must travel at least {in_simulation(test.min_distance_m, scale)}"
+        " forward from the start (physics.rolling.not_enough_distance).",
+    )
+    return push, rotation, distance
 
 
 def _rotation_vector(rotation: np.ndarray) -> np.ndarray:

@@ -19,7 +19,6 @@ from prompt2craft.stages.physics.functions.base import (
     FunctionTest,
     Outcome,
     function_tests,
-    in_simulation,
 )
 from prompt2craft.stages.physics.simulation import Simulation
 
@@ -85,27 +84,18 @@ class RollingPathTest(FunctionTest):
         straight path, with this test's options."""
         # Not at the top: rolling.py registers rolling.v1, which loads the built-ins (v3
         # imports this module).
-        from prompt2craft.stages.physics.functions.rolling import push_rule
+        from prompt2craft.stages.physics.functions.rolling import rolling_rules
 
+        push, rotation, distance = rolling_rules(self, scale)
         return (
-            Rule((), push_rule(self)),
+            push,
             Rule(
                 ("physics.rolling.dragged",),
                 "Rolling: from the moment the push begins, only parts with exec_function true "
                 "(the wheels) may touch the ground (physics.rolling.dragged).",
             ),
-            Rule(
-                ("physics.rolling.not_enough_rotation",),
-                "Rolling: every part with exec_function true must turn at least "
-                f"{self.min_turns:g} full rotation(s) about its own axis (a cylinder's axis; Y "
-                "for a cuboid) from the start (physics.rolling.not_enough_rotation).",
-            ),
-            Rule(
-                ("physics.rolling.not_enough_distance",),
-                "Rolling: the pushed part must travel at least "
-                f"{in_simulation(self.min_distance_m, scale)} forward from the start "
-                "(physics.rolling.not_enough_distance).",
-            ),
+            rotation,
+            distance,
             Rule(
                 ("physics.rolling.swerved",),
                 "Rolling, sampled every 50 ms along the whole path: the pushed part's sideways "
