@@ -194,6 +194,10 @@ class LoopbackLLM:
 
 def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
+        # the head and the body go in two writes: without TCP_NODELAY the body waits for the
+        # client's delayed ACK (~40 ms a request on Linux), which no real server adds
+        disable_nagle_algorithm = True
+
         def log_message(self, format: str, *args: Any) -> None:  # quiet
             pass
 
@@ -248,6 +252,8 @@ def _make_handler(server: LoopbackLLM) -> type[BaseHTTPRequestHandler]:
                     }
                 ],
                 "usage": reply.usage if reply.usage is not None else DEFAULT_USAGE,
+                # as OpenAI's and Groq's answers carry it (litellm 1.101's groq path reads it)
+                "service_tier": "default",
             }
             self._send(200, answer, headers)
 

@@ -19,11 +19,13 @@ def get_backend(spec: Any = "offline", **options: Any) -> Any:
     - a registered backend (``"offline"``, ``"replay"``, ``"litellm"``, a plugin's);
     - with a ``/``, a litellm model (``"openai/o4-mini-2025-04-16"``, ``"anthropic/claude-…"``,
       ``"ollama/llama3.2-vision"``): registered names never contain one;
-    - otherwise a litellm model when ``api_base`` is given (any name an OpenAI-compatible server
+    - otherwise a model when ``api_base`` is given (any name an OpenAI-compatible server
       serves, ``"qwen2.5-vl"``) or when litellm knows the bare name (``"gpt-4o"``: litellm's
       ``get_llm_provider``; litellm is imported on this path only, a few seconds).
 
-    So ``get_backend("gpt-4o")`` and ``Pipeline("gpt-4o")`` mean what ``--llm gpt-4o`` means.
+    A model with ``api_base`` and a bare or ``openai/`` name is an ``openai_compatible``
+    backend (``llm.spec.model_backend``), any other a ``litellm`` one. So
+    ``get_backend("gpt-4o")`` and ``Pipeline("gpt-4o")`` mean what ``--llm gpt-4o`` means.
     Anything else is ``llm_backends.build(spec, **options)``. Nothing is sent: the backend is only
     constructed.
 
@@ -50,8 +52,9 @@ def _named(name: str, options: dict[str, Any]) -> str | dict[str, Any]:
     """What a string names: a registered backend (the name), or a litellm model (a spec)."""
     from prompt2craft.errors import UnknownComponentError
     from prompt2craft.llm.base import llm_backends
+    from prompt2craft.llm.spec import model_backend
 
-    model = {"type": "litellm", "model": name}
+    model = {"type": model_backend(name, options.get("api_base")), "model": name}
     if "/" in name:
         return model
     try:

@@ -25,6 +25,7 @@ llm_backends: Registry[Callable[..., LLMBackend]] = Registry(
         "prompt2craft.llm.offline.replay",
         "prompt2craft.llm.offline.scripted",
         "prompt2craft.llm.litellm_backend",
+        "prompt2craft.llm.openai_compatible",
     ),
     check=_check_llm_backend,
 )

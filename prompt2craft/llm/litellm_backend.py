@@ -16,7 +16,7 @@ import re
 import threading
 import time
 import warnings
-from typing import Any
+from typing import Any, ClassVar
 
 from prompt2craft.errors import ConfigurationError, LLMAuthenticationError, LLMError
 from prompt2craft.llm.base import llm_backends
@@ -198,6 +198,14 @@ class LiteLLMBackend:
     """
 
     name = "litellm"
+    _label = "litellm"
+    """How messages name the backend (``litellm timeout_s must be …``, ``litellm model …``)."""
+    _type = "litellm.v1"
+    """The registered name ``to_config`` writes."""
+    _reserved: ClassVar[dict[str, str]] = _RESERVED_PARAMS
+    """What ``params`` may not set, and why."""
+    _logger = logger
+    """Where retries and warnings are logged."""
 
     def __init__(
         self,
@@ -221,7 +229,7 @@ class LiteLLMBackend:
     ) -> None:
         if not isinstance(model, str) or not model.strip() or any(c.isspace() for c in model):
             raise ConfigurationError(
-                f"litellm model must be a non-empty model string without spaces, such as "
+                f"{self._label} model must be a non-empty model string without spaces, such as "
                 f"'openai/gpt-4o' or 'anthropic/claude-sonnet-4-5'; got {model!r}"
             )
         if api_base is not None and (
@@ -229,21 +237,21 @@ class LiteLLMBackend:
         ):
             shown = redact(api_base) if isinstance(api_base, str) else repr(api_base)
             raise ConfigurationError(
-                f"litellm api_base must be an http:// or https:// URL such as "
+                f"{self._label} api_base must be an http:// or https:// URL such as "
                 f"'http://127.0.0.1:8000/v1'; got {shown!r}"
             )
         if api_key is not None and (not isinstance(api_key, str) or not api_key.strip()):
-            raise ConfigurationError("litellm api_key must be a non-empty string (or None)")
+            raise ConfigurationError(f"{self._label} api_key must be a non-empty string (or None)")
         if api_key_env is not None and (
             not isinstance(api_key_env, str) or not _ENV_NAME.match(api_key_env)
         ):
             raise ConfigurationError(
-                f"litellm api_key_env must be the NAME of an environment variable (letters, "
+                f"{self._label} api_key_env must be the NAME of an environment variable (letters, "
                 f"digits, '_'), such as 'OPENAI_API_KEY'; got {redact(str(api_key_env))!r}"
             )
         if api_key is not None and api_key_env is not None:
             raise ConfigurationError(
-                "litellm takes api_key or api_key_env, not both: give the key itself or the "
+                f"{self._label} takes api_key or api_key_env, not both: give the key itself or the "
                 "name of the variable holding it"
             )
         self.model = model.strip()
@@ -251,32 +259,40 @@ class LiteLLMBackend:
         self._api_key = Secret(api_key) if api_key is not None else None
         remember_secret(api_key)
         self.api_key_env = api_key_env
-        self.timeout_s = _number("timeout_s", timeout_s, minimum=0.0, exclusive=True)
-        self.deadline_s = _number("deadline_s", deadline_s, minimum=0.0, exclusive=True)
-        self.max_response_bytes = _integer("max_response_bytes", max_response_bytes, 1024)
+        self.timeout_s = _number(self._label, "timeout_s", timeout_s, minimum=0.0, exclusive=True)
+        self.deadline_s = _number(
+            self._label, "deadline_s", deadline_s, minimum=0.0, exclusive=True
+        )
+        self.max_response_bytes = _integer(
+            self._label, "max_response_bytes", max_response_bytes, 1024
+        )
         self._warned_key = False
-        self.max_retries = _integer("max_retries", max_retries, minimum=0)
-        self.backoff_s = _number("backoff_s", backoff_s, minimum=0.0)
-        self.max_backoff_s = _number("max_backoff_s", max_backoff_s, minimum=0.0)
-        self.max_tokens = None if max_tokens is None else _integer("max_tokens", max_tokens, 1)
+        self.max_retries = _integer(self._label, "max_retries", max_retries, minimum=0)
+        self.backoff_s = _number(self._label, "backoff_s", backoff_s, minimum=0.0)
+        self.max_backoff_s = _number(self._label, "max_backoff_s", max_backoff_s, minimum=0.0)
+        self.max_tokens = (
+            None if max_tokens is None else _integer(self._label, "max_tokens", max_tokens, 1)
+        )
         self.temperature = (
             None
             if temperature is None
-            else _number("temperature", temperature, minimum=0.0, maximum=2.0)
+            else _number(self._label, "temperature", temperature, minimum=0.0, maximum=2.0)
         )
         if reasoning_effort is not None and reasoning_effort not in REASONING_EFFORTS:
             raise ConfigurationError(
-                f"litellm reasoning_effort must be one of {', '.join(REASONING_EFFORTS)} (or "
+                f"{self._label} reasoning_effort must be one of {', '.join(REASONING_EFFORTS)} (or "
                 f"None for the provider's default); got {reasoning_effort!r}. Other values can "
                 f"be sent with params={{'reasoning_effort': ...}}"
             )
         self.reasoning_effort = reasoning_effort
         if not isinstance(send_seed, bool):
-            raise ConfigurationError(f"litellm send_seed must be True or False; got {send_seed!r}")
+            raise ConfigurationError(
+                f"{self._label} send_seed must be True or False; got {send_seed!r}"
+            )
         self.send_seed = send_seed
         if structured_output not in STRUCTURED_OUTPUT_MODES:
             raise ConfigurationError(
-                f"litellm structured_output must be 'auto' (send the plan's JSON Schema as "
+                f"{self._label} structured_output must be 'auto' (send the plan's JSON Schema as "
                 f"response_format where litellm says the model supports it) or 'off' (never); "
                 f"got {structured_output!r}"
             )
@@ -291,22 +307,23 @@ class LiteLLMBackend:
             return {}
         if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
             raise ConfigurationError(
-                f"litellm params must be a dict of litellm argument names to values, such as "
+                f"{self._label} params must be a dict of litellm argument names to values, such as "
                 f"{{'top_p': 0.9}}; got {type(params).__name__}"
             )
         for key in params:
-            if key in _RESERVED_PARAMS:
+            if key in self._reserved:
                 raise ConfigurationError(
-                    f"litellm params may not set {key!r}: {_RESERVED_PARAMS[key]}"
+                    f"{self._label} params may not set {key!r}: {self._reserved[key]}"
                 )
         for key in _OPTION_PARAMS:
             if key in params and getattr(self, key) is not None:
                 raise ConfigurationError(
-                    f"litellm {key} is given twice (as the option and in params): give one"
+                    f"{self._label} {key} is given twice (as the option and in params): give one"
                 )
         if "seed" in params and self.send_seed:
             raise ConfigurationError(
-                "litellm params sets 'seed' and send_seed=True sends the request's seed: choose one"
+                f"{self._label} params sets 'seed' and send_seed=True sends the request's seed: "
+                f"choose one"
             )
         return dict(params)
 
@@ -314,7 +331,7 @@ class LiteLLMBackend:
 
     def to_config(self) -> dict[str, Any]:
         """``{"type": "litellm.v1", "model": ..., <every non-default option>}``, never the key."""
-        config: dict[str, Any] = {"type": "litellm.v1", "model": self.model}
+        config: dict[str, Any] = {"type": self._type, "model": self.model}
         for option, default in _DEFAULTS.items():
             value = self.params if option == "params" else getattr(self, option)
             if option == "params":
@@ -329,7 +346,7 @@ class LiteLLMBackend:
         if self._api_key is not None:
             options["api_key"] = REDACTED
         text = ", ".join(f"{name}={value!r}" for name, value in options.items())
-        return redact(f"LiteLLMBackend({text})")
+        return redact(f"{type(self).__name__}({text})")
 
     # ------------------------------------------------------------------ calls
 
@@ -536,7 +553,7 @@ class LiteLLMBackend:
             model=str(model) if model else self.model,
             usage=usage,
             latency_s=time.perf_counter() - attempts.start,
-            cost_usd=_cost(litellm, raw),
+            cost_usd=_cost(litellm, raw) if litellm is not None else None,
             cached=False,
             retries=attempts.failures,
             structured_output=attempts.schema_sent,
@@ -550,7 +567,7 @@ class LiteLLMBackend:
         return RetryPolicy(self.max_retries, self.backoff_s, self.max_backoff_s)
 
     def _where(self) -> str:
-        target = f"litellm model {self.model!r}"
+        target = f"{self._label} model {self.model!r}"
         return target + (f" at {redact(self.api_base)}" if self.api_base else "")
 
     def _key_hint(self) -> str:
@@ -583,6 +600,8 @@ class _Attempts:
     """The retry state of one call, shared by ``complete`` and ``acomplete``."""
 
     def __init__(self, backend: LiteLLMBackend, litellm: Any, kwargs: dict[str, Any]) -> None:
+        # litellm: the imported module (None for the openai_compatible backend); kwargs: the
+        # call's arguments, litellm's or the request body
         self.backend = backend
         self.litellm = litellm
         self.kwargs = kwargs  # the call's litellm arguments (a schema refusal drops one)
@@ -628,7 +647,7 @@ class _Attempts:
         if self.policy.retries(kind, self.failures, local_refused=local_refused):
             delay = self.policy.delay(self.failures - 1, retry_after(error))
             if time.monotonic() + delay < self.deadline - 0.05:
-                logger.info(
+                backend._logger.info(
                     "%s: %s (%s); retry %d of %d in %.2f s",
                     backend._where(),
                     kind.replace("_", " "),
@@ -651,7 +670,7 @@ class _Attempts:
         self.kwargs.pop("response_format", None)
         self.schema_sent = False
         backend._schema_refused = True
-        logger.warning(
+        backend._logger.warning(
             "%s: the provider refused the plan's JSON Schema as response_format (%s); sending "
             'without it from now on. Set structured_output = "off" (--structured-output off) '
             "to skip the refused request",
@@ -667,6 +686,7 @@ class _Attempts:
 
 
 def _number(
+    label: str,
     name: str,
     value: Any,
     minimum: float,
@@ -680,17 +700,17 @@ def _number(
         + (" (s)" if name.endswith("_s") else "")
     )
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigurationError(f"litellm {name} must be {allowed}; got {value!r}")
+        raise ConfigurationError(f"{label} {name} must be {allowed}; got {value!r}")
     too_low = value <= minimum if exclusive else value < minimum
     if too_low or (maximum is not None and value > maximum):
-        raise ConfigurationError(f"litellm {name} must be {allowed}; got {value!r}")
+        raise ConfigurationError(f"{label} {name} must be {allowed}; got {value!r}")
     return float(value)
 
 
-def _integer(name: str, value: Any, minimum: int) -> int:
+def _integer(label: str, name: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigurationError(
-            f"litellm {name} must be a whole number ≥ {minimum}; got {value!r}"
+            f"{label} {name} must be a whole number ≥ {minimum}; got {value!r}"
         )
     return value
 

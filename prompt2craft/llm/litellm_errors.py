@@ -6,6 +6,7 @@ The error classes are in ``prompt2craft.errors``; which kinds are retried is ``l
 from __future__ import annotations
 
 import re
+import sys
 from typing import Any
 
 from prompt2craft.errors import (
@@ -25,17 +26,24 @@ def classify(error: BaseException, litellm: Any = None) -> tuple[str, int | None
     """``(kind, HTTP status)``: kind is auth, bad_request, rate_limit, timeout, server,
     connection or other. ``litellm``: the imported module, whose exception classes count too."""
     import httpx
-    import openai
 
+    # the openai SDK's classes count only where it is loaded (litellm loads it; the
+    # openai_compatible backend never does, and importing it here would cost 0.7 s)
+    openai = sys.modules.get("openai")
     chain = list(error_chain(error))
     status = status_of(error)
-    timeouts = (TimeoutError, httpx.TimeoutException, openai.APITimeoutError)
+    timeouts: tuple[type[BaseException], ...] = (TimeoutError, httpx.TimeoutException)
+    connection: tuple[type[BaseException], ...] = (ConnectionError, httpx.TransportError)
+    if openai is not None:
+        timeouts += (openai.APITimeoutError,)
+        connection += (openai.APIConnectionError,)
     if any(isinstance(e, timeouts) for e in chain) or _is(litellm, error, "Timeout"):
         return "timeout", status
-    connection = (ConnectionError, httpx.TransportError, openai.APIConnectionError)
     if any(isinstance(e, connection) for e in chain) or _is(litellm, error, "APIConnectionError"):
         return "connection", status
     for link in chain:  # the client refused before sending (e.g. no key at all)
+        if openai is None:
+            break
         if isinstance(link, openai.OpenAIError) and not isinstance(link, openai.APIError):
             text = str(link).lower()
             if "api_key" in text or "credential" in text:

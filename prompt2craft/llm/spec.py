@@ -14,9 +14,24 @@ LITELLM_ONLY = (
     "deadline_s",
     "structured_output",
 )
-"""Options that only a litellm model takes (``--api-base``, ``--api-key-env``,
+"""Options that only a model (``--llm``) takes (``--api-base``, ``--api-key-env``,
 ``--reasoning-effort``, ``--timeout`` = ``timeout_s``, ``--deadline`` = ``deadline_s``,
-``--structured-output``)."""
+``--structured-output``): the litellm and openai_compatible backends."""
+
+MODEL_BACKENDS = ("litellm", "litellm.v1", "openai_compatible", "openai_compatible.v1")
+"""The backends that take ``--llm MODEL``: ``--backend`` may name one of them with ``--llm`` to
+choose how the model is reached (otherwise ``model_backend`` chooses)."""
+
+
+def model_backend(model: str, api_base: str | None) -> str:
+    """Which backend reaches ``model``: ``openai_compatible`` for an explicit OpenAI-compatible
+    endpoint (``api_base`` given, and the model a bare name or ``openai/…``), else ``litellm``
+    (a provider string without ``api_base``, or another provider's prefix: ``anthropic/…``,
+    ``ollama/…``, ``meta-llama/…``). No import: nothing heavy is loaded to decide."""
+    name = model.strip()
+    if api_base and ("/" not in name or name.startswith("openai/")):
+        return "openai_compatible"
+    return "litellm"
 
 
 def backend_spec(
@@ -36,21 +51,25 @@ def backend_spec(
     """The backend spec that the backend options name, or None when they name none.
 
     ``generate`` and ``evaluate`` (CLI and Python) both go through this function, so a backend is
-    said the same way everywhere: ``llm`` is a litellm model string (``openai/o4-mini``, or a bare
-    name with ``api_base``), ``backend`` a registered backend name (``offline``, ``replay`` with
-    ``responses``). ``temperature`` alone changes the ``configured`` backend (a config's, or the
-    offline planner's). ``timeout_s`` (one try) and ``deadline_s`` (the whole call, retries
-    included) are wall-clock limits of a litellm model (None: its defaults);
+    said the same way everywhere: ``llm`` is a model string (``openai/o4-mini``, or a bare name
+    with ``api_base``), reached by ``model_backend``'s choice (``openai_compatible`` for a bare
+    or ``openai/`` name with ``api_base``, else ``litellm``) unless ``backend`` names one of
+    ``MODEL_BACKENDS``; otherwise ``backend`` is a registered backend name (``offline``,
+    ``replay`` with ``responses``). ``temperature`` alone changes the ``configured`` backend (a
+    config's, or the offline planner's). ``timeout_s`` (one try) and ``deadline_s`` (the whole
+    call, retries included) are wall-clock limits of a model (None: its defaults);
     ``structured_output`` (``auto`` / ``off``) whether it gets the plan's JSON Schema.
 
     Raises:
-        ConfigurationError: both ``llm`` and ``backend``; a litellm-only option without ``llm``;
+        ConfigurationError: both ``llm`` and a ``backend`` that is not one of
+            ``MODEL_BACKENDS``; a model-only option without ``llm``;
             ``responses`` without ``backend="replay"``; a ``backend`` that is a model string.
     """
-    if llm and backend:
+    if llm and backend and backend.strip().lower().replace("-", "_") not in MODEL_BACKENDS:
         raise ConfigurationError(
-            "give either --llm MODEL (a provider model through litellm) or --backend NAME (a "
-            "registered backend), not both"
+            "give either --llm MODEL (a provider model) or --backend NAME (a registered "
+            "backend), not both; only --backend litellm or --backend openai_compatible go with "
+            "--llm (they choose how the model is reached)"
         )
     litellm_options = {
         "api_base": api_base,
@@ -62,7 +81,8 @@ def backend_spec(
     }
     spec: dict[str, Any] | None = None
     if llm:
-        spec = {"type": "litellm", "model": llm}
+        kind = backend.strip().lower().replace("-", "_") if backend else None
+        spec = {"type": kind or model_backend(llm, api_base), "model": llm}
         spec.update({key: value for key, value in litellm_options.items() if value})
     elif backend:
         if ":" in backend or "/" in backend:

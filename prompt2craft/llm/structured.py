@@ -35,6 +35,21 @@ RUNTIME_INFO_PROVIDERS = frozenset({"ollama", "ollama_chat", "lemonade", "huggin
 Hugging Face's hub) rather than from its local table: ``auto`` sends them no schema, without
 asking (the capability check stays local)."""
 
+OPENAI_SCHEMA_MODELS = re.compile(
+    r"^(?:openai/)?(?:ft:)?(?:"
+    r"gpt-4o(?:-mini)?(?:-search-preview)?(?:-(?!2024-05-13)\d{4}-\d{2}-\d{2})?"
+    r"|gpt-4\.1(?:-mini|-nano)?(?:-\d{4}-\d{2}-\d{2})?"
+    r"|gpt-[56](?:\.\d+)?(?:-(?:mini|nano|chat|chat-latest|pro))?(?:-\d{4}-\d{2}-\d{2})?"
+    r"|o1(?:-\d{4}-\d{2}-\d{2})?"
+    r"|o3(?:-mini|-pro)?(?:-\d{4}-\d{2}-\d{2})?"
+    r"|o4-mini(?:-\d{4}-\d{2}-\d{2})?"
+    r")(?::.*)?$"
+)
+"""OpenAI's models that take a ``json_schema`` response format (structured outputs), by name:
+what ``structured_output = "auto"`` of the ``openai_compatible`` backend sends the schema to,
+without litellm's table (``tests/llm/test_structured_output.py`` checks it agrees with that
+table on OpenAI's model names). Any other name (a local server's model) gets no schema."""
+
 _REFUSAL = re.compile(
     r"response_format|json_schema|response_schema|structured output|structured_output", re.I
 )
@@ -90,6 +105,11 @@ def supports_response_schema(litellm: Any, model: str) -> bool:
         return bool(litellm.supports_response_schema(model=model, custom_llm_provider=provider))
     except Exception:  # an unknown model or provider: no schema, never a failed call
         return False
+
+
+def openai_supports_response_schema(model: str) -> bool:
+    """True when ``model`` (with or without ``openai/``) is one of ``OPENAI_SCHEMA_MODELS``."""
+    return bool(OPENAI_SCHEMA_MODELS.match(model.strip().lower()))
 
 
 def is_schema_refusal(message: str) -> bool:

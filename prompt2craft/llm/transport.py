@@ -19,6 +19,7 @@ it whatever litellm and the SDK wrap it in. httpx is imported when a client is b
 from __future__ import annotations
 
 import json
+import threading
 import time
 import urllib.request
 import zlib
@@ -389,6 +390,26 @@ def _proxy_for(url: str) -> str | None:
     return urllib.request.getproxies().get(urlsplit(url).scheme)
 
 
+_ssl_context: Any = None
+_ssl_lock = threading.Lock()
+
+
+def ssl_context() -> Any:
+    """The TLS context of every try, made once per process: httpx makes one per transport by
+    default, and loading the CA bundle into it (``load_verify_locations``) costs about 50 ms,
+    most of a loopback call. The same settings as httpx's default (certifi's bundle, or
+    ``SSL_CERT_FILE`` / ``SSL_CERT_DIR`` as set at the first call); an ``SSLContext`` is safe to
+    share between threads."""
+    global _ssl_context
+    if _ssl_context is None:
+        with _ssl_lock:
+            if _ssl_context is None:
+                import httpx
+
+                _ssl_context = httpx.create_ssl_context()
+    return _ssl_context
+
+
 def guarded_client(url: str, limits: TryLimits, *, asynchronous: bool) -> Any:
     """The httpx client of one try to ``url`` (``api_base``), bounded by ``limits``.
 
@@ -399,7 +420,7 @@ def guarded_client(url: str, limits: TryLimits, *, asynchronous: bool) -> Any:
     proxy = _proxy_for(url)
     timeout = httpx.Timeout(max(limits.deadline - time.monotonic(), 0.001))
     if asynchronous:
-        inner_async = httpx.AsyncHTTPTransport(proxy=proxy)
+        inner_async = httpx.AsyncHTTPTransport(proxy=proxy, verify=ssl_context())
         apool = inner_async._pool
         apool._network_backend = _network_backend(apool._network_backend, limits, True)
 
@@ -421,7 +442,7 @@ def guarded_client(url: str, limits: TryLimits, *, asynchronous: bool) -> Any:
         return httpx.AsyncClient(
             transport=AsyncGuarded(), timeout=timeout, follow_redirects=False, trust_env=False
         )
-    inner = httpx.HTTPTransport(proxy=proxy)
+    inner = httpx.HTTPTransport(proxy=proxy, verify=ssl_context())
     pool = inner._pool
     pool._network_backend = _network_backend(pool._network_backend, limits, False)
 

@@ -1,4 +1,5 @@
-"""The litellm backend against a hostile OpenAI-compatible server on 127.0.0.1 (issue 20).
+"""The network backends against a hostile OpenAI-compatible server on 127.0.0.1 (issue 20);
+each test that takes ``backend_class`` runs against litellm's and the openai_compatible one.
 
 One threaded stdlib server, one mode per attack: drip headers, drip body, endless chunks, a gzip
 bomb, redirects (302, 307, a loop), garbage 200s (HTML, invalid JSON), a refused connection.
@@ -191,7 +192,7 @@ def request() -> LLMRequest:
     return LLMRequest(messages=({"role": "user", "content": "Build a hammer."},))
 
 
-def make(url: str, **options: Any) -> LiteLLMBackend:
+def make(backend_class: type[LiteLLMBackend], url: str, **options: Any) -> LiteLLMBackend:
     settings: dict[str, Any] = {
         "api_base": url,
         "api_key": "sk-hostile-canary-1",
@@ -202,7 +203,7 @@ def make(url: str, **options: Any) -> LiteLLMBackend:
         "max_response_bytes": CAP,
     }
     settings.update(options)
-    return LiteLLMBackend("m", **settings)
+    return backend_class("m", **settings)
 
 
 def timed(made: LiteLLMBackend, asynchronous: bool = False) -> tuple[LLMError, float]:
@@ -215,18 +216,22 @@ def timed(made: LiteLLMBackend, asynchronous: bool = False) -> tuple[LLMError, f
     return caught.value, time.monotonic() - started
 
 
-def test_a_good_answer_still_comes_back(hostile: Hostile) -> None:
-    assert make(hostile.url).complete(request()).text == "ok"
-    assert asyncio.run(make(hostile.url).acomplete(request())).text == "ok"
+def test_a_good_answer_still_comes_back(
+    backend_class: type[LiteLLMBackend], hostile: Hostile
+) -> None:
+    assert make(backend_class, hostile.url).complete(request()).text == "ok"
+    assert asyncio.run(make(backend_class, hostile.url).acomplete(request())).text == "ok"
     assert hostile.wait_closed() == 0
 
 
 @pytest.mark.parametrize("mode", ["drip_headers", "drip_body"])
 @pytest.mark.parametrize("asynchronous", [False, True], ids=["sync", "async"])
-def test_a_drip_ends_at_the_deadline(hostile: Hostile, mode: str, asynchronous: bool) -> None:
+def test_a_drip_ends_at_the_deadline(
+    backend_class: type[LiteLLMBackend], hostile: Hostile, mode: str, asynchronous: bool
+) -> None:
     # a byte every 0.05 s: never silent for timeout_s, so only a wall-clock deadline ends it
     hostile.reset(mode)
-    error, took = timed(make(hostile.url), asynchronous)
+    error, took = timed(make(backend_class, hostile.url), asynchronous)
     assert isinstance(error, LLMTimeoutError)
     assert getattr(error, "code", None) == "llm.deadline"
     assert "deadline_s=2.5 s" in str(error)
@@ -235,9 +240,9 @@ def test_a_drip_ends_at_the_deadline(hostile: Hostile, mode: str, asynchronous: 
     assert hostile.wait_closed() == 0  # the client closed every connection
 
 
-def test_one_try_ends_at_timeout_s(hostile: Hostile) -> None:
+def test_one_try_ends_at_timeout_s(backend_class: type[LiteLLMBackend], hostile: Hostile) -> None:
     hostile.reset("drip_body")
-    error, took = timed(make(hostile.url, max_retries=0, deadline_s=60))
+    error, took = timed(make(backend_class, hostile.url, max_retries=0, deadline_s=60))
     assert getattr(error, "code", None) == "llm.timeout"
     assert "timeout_s=1 s, after 1 try" in str(error)
     assert took < 1.0 + MARGIN_S
@@ -251,9 +256,11 @@ def _bytes_read(error: LLMError) -> tuple[int, int]:
 
 
 @pytest.mark.parametrize("asynchronous", [False, True], ids=["sync", "async"])
-def test_endless_chunks_stop_at_the_cap(hostile: Hostile, asynchronous: bool) -> None:
+def test_endless_chunks_stop_at_the_cap(
+    backend_class: type[LiteLLMBackend], hostile: Hostile, asynchronous: bool
+) -> None:
     hostile.reset("endless_chunks")
-    error, took = timed(make(hostile.url, deadline_s=30), asynchronous)
+    error, took = timed(make(backend_class, hostile.url, deadline_s=30), asynchronous)
     assert getattr(error, "code", None) == "llm.response_too_large"
     assert f"max_response_bytes={CAP}" in str(error)
     read, decoded = _bytes_read(error)
@@ -263,9 +270,11 @@ def test_endless_chunks_stop_at_the_cap(hostile: Hostile, asynchronous: bool) ->
     assert hostile.wait_closed() == 0
 
 
-def test_a_gzip_bomb_stops_at_the_cap_while_inflating(hostile: Hostile) -> None:
+def test_a_gzip_bomb_stops_at_the_cap_while_inflating(
+    backend_class: type[LiteLLMBackend], hostile: Hostile
+) -> None:
     hostile.reset("gzip_bomb")
-    error, _ = timed(make(hostile.url))
+    error, _ = timed(make(backend_class, hostile.url))
     assert getattr(error, "code", None) == "llm.response_too_large"
     assert "(decompressed)" in str(error)
     read, decoded = _bytes_read(error)
@@ -273,9 +282,11 @@ def test_a_gzip_bomb_stops_at_the_cap_while_inflating(hostile: Hostile) -> None:
     assert hostile.requests == 1
 
 
-def test_a_content_length_over_the_cap_is_not_read(hostile: Hostile) -> None:
+def test_a_content_length_over_the_cap_is_not_read(
+    backend_class: type[LiteLLMBackend], hostile: Hostile
+) -> None:
     hostile.reset("huge_length")  # announces 10,000,000 bytes
-    error, took = timed(make(hostile.url))
+    error, took = timed(make(backend_class, hostile.url))
     assert getattr(error, "code", None) == "llm.response_too_large"
     assert "Content-Length" in str(error)
     assert hostile.requests == 1 and took < 2
@@ -283,35 +294,44 @@ def test_a_content_length_over_the_cap_is_not_read(hostile: Hostile) -> None:
 
 @pytest.mark.parametrize("mode", ["redirect_302", "redirect_307"])
 def test_redirects_are_not_followed(
-    servers: tuple[Hostile, Hostile], hostile: Hostile, mode: str
+    backend_class: type[LiteLLMBackend],
+    servers: tuple[Hostile, Hostile],
+    hostile: Hostile,
+    mode: str,
 ) -> None:
     other = servers[1]
     hostile.reset(mode, location=other.url + "/chat/completions")
-    error, _ = timed(make(hostile.url))
+    error, _ = timed(make(backend_class, hostile.url))
     assert getattr(error, "code", None) == "llm.redirect"
     assert str(mode[-3:]) in str(error)
     assert hostile.requests == 1
     assert other.requests == 0  # the prompt never went to the other port
 
 
-def test_a_redirect_loop_is_one_request(hostile: Hostile) -> None:
+def test_a_redirect_loop_is_one_request(
+    backend_class: type[LiteLLMBackend], hostile: Hostile
+) -> None:
     hostile.reset("redirect_307", location=hostile.url + "/chat/completions")
-    error, _ = timed(make(hostile.url))
+    error, _ = timed(make(backend_class, hostile.url))
     assert getattr(error, "code", None) == "llm.redirect"
     assert hostile.requests == 1
 
 
 @pytest.mark.parametrize("mode", ["html", "bad_json"])
-def test_garbage_200_is_a_bad_response_not_retried(hostile: Hostile, mode: str) -> None:
+def test_garbage_200_is_a_bad_response_not_retried(
+    backend_class: type[LiteLLMBackend], hostile: Hostile, mode: str
+) -> None:
     hostile.reset(mode)
-    error, _ = timed(make(hostile.url))
+    error, _ = timed(make(backend_class, hostile.url))
     assert getattr(error, "code", None) == "llm.bad_response"
     assert "HTTP 500" not in str(error)
     assert hostile.requests == 1
 
 
-def test_a_refused_loopback_connection_is_retried_once() -> None:
-    made = make(closed_port_url(), backoff_s=1.0, deadline_s=60)
+def test_a_refused_loopback_connection_is_retried_once(
+    backend_class: type[LiteLLMBackend],
+) -> None:
+    made = make(backend_class, closed_port_url(), backoff_s=1.0, deadline_s=60)
     error, took = timed(made)
     assert isinstance(error, LLMConnectionError)
     assert getattr(error, "code", None) == "llm.connection"
@@ -320,11 +340,14 @@ def test_a_refused_loopback_connection_is_retried_once() -> None:
 
 
 def test_a_provider_key_sent_to_a_custom_server_is_named(
-    hostile: Hostile, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+    backend_class: type[LiteLLMBackend],
+    hostile: Hostile,
+    monkeypatch: pytest.MonkeyPatch,
+    caplog: pytest.LogCaptureFixture,
 ) -> None:
     monkeypatch.setenv("OPENAI_API_KEY", "sk-provider-canary-77")
-    made = LiteLLMBackend("m", api_base=hostile.url, max_retries=0)
-    with caplog.at_level(logging.WARNING, logger="prompt2craft.llm.litellm_backend"):
+    made = backend_class("m", api_base=hostile.url, max_retries=0)
+    with caplog.at_level(logging.WARNING, logger=backend_class._logger.name):
         made.complete(request())
         made.complete(request())
     warned = [r.getMessage() for r in caplog.records if "OPENAI_API_KEY" in r.getMessage()]
@@ -368,16 +391,19 @@ def test_deadlines_and_cap_are_options_of_the_spec() -> None:
     }
 
 
+@pytest.mark.parametrize("kind", ["litellm", "openai_compatible"])
 def test_the_cli_takes_timeout_and_deadline(
-    hostile: Hostile, tmp_path: Any, monkeypatch: pytest.MonkeyPatch, capsys: Any
+    hostile: Hostile, tmp_path: Any, monkeypatch: pytest.MonkeyPatch, capsys: Any, kind: str
 ) -> None:
     """``generate --timeout 1 --deadline 2.5`` against a dripping server: an LLM error (exit 3)
-    at the deadline, one line naming it; a bad value is a usage error (exit 2)."""
+    at the deadline, one line naming it; a bad value is a usage error (exit 2). ``--backend``
+    forces either backend (without it, ``--llm m --api-base`` is openai_compatible)."""
     from prompt2craft.cli import main
 
     monkeypatch.setenv("HOSTILE_KEY", "sk-hostile-canary-2")
     hostile.reset("drip_body")
     flags = ["--llm", "m", "--api-base", hostile.url, "--api-key-env", "HOSTILE_KEY"]
+    flags += ["--backend", kind]
     started = time.monotonic()
     code = main(["generate", "--category", "hammer", *flags, "--timeout", "1", "--deadline",
                  "2.5", "--out", str(tmp_path / "out")])  # fmt: skip
@@ -392,3 +418,16 @@ def test_the_cli_takes_timeout_and_deadline(
     offline = ["generate", "--category", "hammer", "--timeout", "5", "--out", str(tmp_path / "o")]
     assert main(offline) == 2  # the offline planner: no --llm
     assert "--timeout and --deadline need --llm MODEL" in capsys.readouterr().err
+
+
+def test_the_tls_context_is_made_once_and_verifies() -> None:
+    """One ``SSLContext`` for every try (loading the CA bundle per try cost ~50 ms a call), with
+    httpx's default checks: certificates required, host names checked."""
+    import ssl
+
+    from prompt2craft.llm.transport import ssl_context
+
+    context = ssl_context()
+    assert context is ssl_context()
+    assert isinstance(context, ssl.SSLContext)
+    assert context.verify_mode == ssl.CERT_REQUIRED and context.check_hostname

@@ -46,13 +46,16 @@ def test_a_model_string_with_a_provider_is_a_litellm_backend(no_network: None) -
 
 
 def test_any_name_is_a_model_of_an_api_base(no_network: None) -> None:
+    """An explicit OpenAI-compatible endpoint: the openai_compatible backend (no litellm)."""
     backend = get_backend("my-model", api_base="http://127.0.0.1:9/v1")
-    assert isinstance(backend, LiteLLMBackend)
+    assert type(backend) is llm_backends.get("openai_compatible")
     assert backend.to_config() == {
-        "type": "litellm.v1",
+        "type": "openai_compatible.v1",
         "model": "my-model",
         "api_base": "http://127.0.0.1:9/v1",
     }
+    other = get_backend("ollama/llama3.2", api_base="http://127.0.0.1:11434")
+    assert type(other) is LiteLLMBackend  # another provider's protocol: litellm
 
 
 def test_registered_names_win(no_network: None) -> None:

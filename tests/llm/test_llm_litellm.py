@@ -1,4 +1,5 @@
-"""The litellm backend, over real HTTP through litellm to a loopback OpenAI-compatible server."""
+"""The network backends over real HTTP to a loopback OpenAI-compatible server: litellm's (through
+litellm) and, in every test that takes ``backend_class``, the openai_compatible one (httpx)."""
 
 from __future__ import annotations
 
@@ -62,7 +63,9 @@ def request(seed: int | None = None) -> LLMRequest:
     )
 
 
-def backend(server: LoopbackLLM, **options: object) -> LiteLLMBackend:
+def backend(
+    backend_class: type[LiteLLMBackend], server: LoopbackLLM, **options: object
+) -> LiteLLMBackend:
     settings: dict[str, object] = {
         "api_base": server.url,
         "api_key": CANARY,
@@ -72,7 +75,7 @@ def backend(server: LoopbackLLM, **options: object) -> LiteLLMBackend:
         "timeout_s": 10.0,
     }
     settings.update(options)
-    return LiteLLMBackend("loopback-model", **settings)  # type: ignore[arg-type]
+    return backend_class("loopback-model", **settings)  # type: ignore[arg-type]
 
 
 @pytest.fixture(autouse=True)
@@ -133,21 +136,27 @@ def test_registered_and_lazy() -> None:
         ({"params": ["top_p"]}, "params"),
     ],
 )
-def test_options_are_validated(options: dict[str, object], named: str) -> None:
+def test_options_are_validated(
+    backend_class: type[LiteLLMBackend], options: dict[str, object], named: str
+) -> None:
     with pytest.raises(ConfigurationError, match=named) as caught:
-        LiteLLMBackend("openai/gpt-4o", **options)  # type: ignore[arg-type]
+        backend_class("openai/gpt-4o", **options)  # type: ignore[arg-type]
     assert "secret-123456" not in str(caught.value)
 
 
-def test_model_must_be_a_model_string() -> None:
+def test_model_must_be_a_model_string(
+    backend_class: type[LiteLLMBackend],
+) -> None:
     with pytest.raises(ConfigurationError, match="model string"):
-        LiteLLMBackend("")
+        backend_class("")
     with pytest.raises(ConfigurationError, match="model string"):
-        LiteLLMBackend("gpt 4o")
+        backend_class("gpt 4o")
 
 
-def test_to_config_lists_non_defaults_and_rebuilds() -> None:
-    made = LiteLLMBackend(
+def test_to_config_lists_non_defaults_and_rebuilds(
+    backend_class: type[LiteLLMBackend],
+) -> None:
+    made = backend_class(
         "anthropic/claude-sonnet-4-5",
         api_key_env="MY_ANTHROPIC_KEY",
         max_retries=1,
@@ -158,7 +167,7 @@ def test_to_config_lists_non_defaults_and_rebuilds() -> None:
     )
     config = made.to_config()
     assert config == {
-        "type": "litellm.v1",
+        "type": backend_class._type,
         "model": "anthropic/claude-sonnet-4-5",
         "api_key_env": "MY_ANTHROPIC_KEY",
         "max_retries": 1,
@@ -167,7 +176,7 @@ def test_to_config_lists_non_defaults_and_rebuilds() -> None:
         "send_seed": True,
         "params": {"top_p": 0.9},
     }
-    rebuilt = LiteLLMBackend(**{k: v for k, v in config.items() if k != "type"})
+    rebuilt = backend_class(**{k: v for k, v in config.items() if k != "type"})
     assert rebuilt.to_config() == config
 
 
@@ -175,6 +184,7 @@ def test_to_config_lists_non_defaults_and_rebuilds() -> None:
 
 
 def test_text_and_image_arrive_unchanged_and_the_answer_comes_back(
+    backend_class: type[LiteLLMBackend],
     loopback_llm: LoopbackLLM,
 ) -> None:
     loopback_llm.script(
@@ -188,7 +198,7 @@ def test_text_and_image_arrive_unchanged_and_the_answer_comes_back(
             },
         )
     )
-    response = backend(loopback_llm).complete(request())
+    response = backend(backend_class, loopback_llm).complete(request())
     assert response.text == "```json\n{}\n```"
     assert response.finish_reason == "stop"
     assert response.model == "loopback-model"
@@ -217,16 +227,20 @@ def test_text_and_image_arrive_unchanged_and_the_answer_comes_back(
 
 
 def test_a_model_with_a_slash_is_sent_to_the_openai_compatible_server(
+    backend_class: type[LiteLLMBackend],
     loopback_llm: LoopbackLLM,
 ) -> None:
-    backend(loopback_llm, max_retries=0)
-    made = LiteLLMBackend("meta-llama/Llama-3.1-8B", api_base=loopback_llm.url, api_key=CANARY)
+    backend(backend_class, loopback_llm, max_retries=0)
+    made = backend_class("meta-llama/Llama-3.1-8B", api_base=loopback_llm.url, api_key=CANARY)
     assert made.complete(request()).text == "hello from loopback"
     assert loopback_llm.requests[0].body["model"] == "meta-llama/Llama-3.1-8B"  # type: ignore[index]
 
 
-def test_params_pass_through(loopback_llm: LoopbackLLM) -> None:
+def test_params_pass_through(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     made = backend(
+        backend_class,
         loopback_llm,
         temperature=0.2,
         reasoning_effort="low",
@@ -245,9 +259,9 @@ def test_params_pass_through(loopback_llm: LoopbackLLM) -> None:
     assert body["response_format"] == {"type": "json_object"}
     assert body["stop"] == ["</plan>"]
     # without send_seed the request's seed stays home; a seed in params is sent as it is
-    backend(loopback_llm, params={"seed": 3}).complete(request(seed=7))
+    backend(backend_class, loopback_llm, params={"seed": 3}).complete(request(seed=7))
     assert loopback_llm.requests[1].body["seed"] == 3  # type: ignore[index]
-    backend(loopback_llm).complete(request(seed=7))
+    backend(backend_class, loopback_llm).complete(request(seed=7))
     assert "seed" not in loopback_llm.requests[2].body  # type: ignore[operator]
 
 
@@ -258,9 +272,11 @@ def test_cost_is_known_for_priced_models(loopback_llm: LoopbackLLM) -> None:
     assert response.cost_usd is not None and 0 < response.cost_usd < 0.01  # 11 + 7 tokens
 
 
-def test_truncation_is_reported_faithfully(loopback_llm: LoopbackLLM) -> None:
+def test_truncation_is_reported_faithfully(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.script(Reply(text=None, finish_reason="length"))
-    response = backend(loopback_llm).complete(request())
+    response = backend(backend_class, loopback_llm).complete(request())
     assert response.text == ""
     assert response.finish_reason == "length"
 
@@ -274,8 +290,10 @@ def test_finish_reasons_map_into_the_contract() -> None:
     assert _finish_reason(None) == "other"
 
 
-def test_acomplete_runs_calls_concurrently(loopback_llm: LoopbackLLM) -> None:
-    made = backend(loopback_llm)
+def test_acomplete_runs_calls_concurrently(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
+    made = backend(backend_class, loopback_llm)
 
     async def run() -> list[str]:
         await made.acomplete(request())  # warm-up: the async client is made on first use
@@ -293,18 +311,22 @@ def test_acomplete_runs_calls_concurrently(loopback_llm: LoopbackLLM) -> None:
 # ----------------------------------------------------------------------------- retries
 
 
-def test_429_then_200_is_retried(loopback_llm: LoopbackLLM) -> None:
+def test_429_then_200_is_retried(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.script(Reply(status=429, error_message="slow down"))
-    response = backend(loopback_llm).complete(request())
+    response = backend(backend_class, loopback_llm).complete(request())
     assert response.text == "hello from loopback"
     assert response.retries == 1
     assert loopback_llm.count == 2
 
 
-def test_retry_after_is_honoured(loopback_llm: LoopbackLLM) -> None:
+def test_retry_after_is_honoured(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.script(Reply(status=429, retry_after=1))
     start = time.perf_counter()
-    response = backend(loopback_llm, backoff_s=0.001).complete(request())
+    response = backend(backend_class, loopback_llm, backoff_s=0.001).complete(request())
     elapsed = time.perf_counter() - start
     assert response.retries == 1
     assert elapsed >= 1.0
@@ -326,42 +348,52 @@ def test_retry_after_is_capped_and_parsed() -> None:
     assert 1.0 <= waits[0] <= 1.1 and 2.0 <= waits[1] <= 2.2 and waits[3] == waits[4] == 5.0
 
 
-def test_async_retries_share_the_logic(loopback_llm: LoopbackLLM) -> None:
+def test_async_retries_share_the_logic(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.script(Reply(status=503), Reply(status=429))
-    response = asyncio.run(backend(loopback_llm).acomplete(request()))
+    response = asyncio.run(backend(backend_class, loopback_llm).acomplete(request()))
     assert response.retries == 2
     assert loopback_llm.count == 3
 
 
-def test_500_beyond_max_retries_is_a_server_error(loopback_llm: LoopbackLLM) -> None:
+def test_500_beyond_max_retries_is_a_server_error(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.default = Reply(status=500, error_message="boom")
     with pytest.raises(LLMServerError, match=r"HTTP 500\) after 4 tries") as caught:
-        backend(loopback_llm, max_retries=3).complete(request())
+        backend(backend_class, loopback_llm, max_retries=3).complete(request())
     assert loopback_llm.count == 4
     assert "boom" in str(caught.value)
 
 
-def test_429_beyond_max_retries_is_a_rate_limit_error(loopback_llm: LoopbackLLM) -> None:
+def test_429_beyond_max_retries_is_a_rate_limit_error(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.default = Reply(status=429)
     with pytest.raises(LLMRateLimitError, match="after 2 tries"):
-        asyncio.run(backend(loopback_llm, max_retries=1).acomplete(request()))
+        asyncio.run(backend(backend_class, loopback_llm, max_retries=1).acomplete(request()))
     assert loopback_llm.count == 2
 
 
-def test_a_timeout_is_retried_then_raised(loopback_llm: LoopbackLLM) -> None:
+def test_a_timeout_is_retried_then_raised(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     # answered after 30 s, 150 times timeout_s (reset() cuts it short after the test): the
     # error and the count of tries say the client gave up at its timeout; a client that
     # ignored it would get the answer, not a hang
     loopback_llm.default = Reply(delay_s=30)
     with pytest.raises(LLMTimeoutError, match=r"timeout_s=0\.2 s, after 2 tries") as caught:
-        backend(loopback_llm, timeout_s=0.2, max_retries=1).complete(request())
+        backend(backend_class, loopback_llm, timeout_s=0.2, max_retries=1).complete(request())
     assert "Raise timeout_s" in str(caught.value)
     assert loopback_llm.count == 2
 
 
-def test_connection_refused_names_the_url() -> None:
+def test_connection_refused_names_the_url(
+    backend_class: type[LiteLLMBackend],
+) -> None:
     url = closed_port_url()
-    made = LiteLLMBackend("m", api_base=url, api_key=CANARY, backoff_s=0.01, max_retries=1)
+    made = backend_class("m", api_base=url, api_key=CANARY, backoff_s=0.01, max_retries=1)
     with pytest.raises(LLMConnectionError, match="after 2 tries") as caught:
         made.complete(request())
     assert url in str(caught.value)
@@ -371,9 +403,11 @@ def test_connection_refused_names_the_url() -> None:
 
 
 @pytest.mark.parametrize("status", [401, 403])
-def test_authentication_errors_fail_fast(loopback_llm: LoopbackLLM, status: int) -> None:
+def test_authentication_errors_fail_fast(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, status: int
+) -> None:
     loopback_llm.default = Reply(status=status, error_message="Incorrect API key provided")
-    made = LiteLLMBackend("m", api_base=loopback_llm.url, api_key_env="P2C_TEST_KEY")
+    made = backend_class("m", api_base=loopback_llm.url, api_key_env="P2C_TEST_KEY")
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("P2C_TEST_KEY", "sk-env-canary-456")
         with pytest.raises(LLMAuthenticationError, match="after 1 try, not retried") as caught:
@@ -384,25 +418,29 @@ def test_authentication_errors_fail_fast(loopback_llm: LoopbackLLM, status: int)
     assert loopback_llm.requests[0].headers["authorization"] == "Bearer sk-env-canary-456"
 
 
-def test_authentication_error_says_which_variable_to_set(loopback_llm: LoopbackLLM) -> None:
+def test_authentication_error_says_which_variable_to_set(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.default = Reply(status=401)
-    made = LiteLLMBackend("openai/gpt-4o", api_base=loopback_llm.url, max_retries=3)
+    made = backend_class("openai/gpt-4o", api_base=loopback_llm.url, max_retries=3)
     with pytest.raises(LLMAuthenticationError, match="set OPENAI_API_KEY or give api_key_env"):
         made.complete(request())
     assert loopback_llm.count == 1
 
 
 def test_a_missing_key_variable_sends_nothing(
-    loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.delenv("P2C_UNSET_KEY", raising=False)
-    made = LiteLLMBackend("m", api_base=loopback_llm.url, api_key_env="P2C_UNSET_KEY")
+    made = backend_class("m", api_base=loopback_llm.url, api_key_env="P2C_UNSET_KEY")
     with pytest.raises(LLMAuthenticationError, match="set P2C_UNSET_KEY"):
         made.complete(request())
     assert loopback_llm.count == 0
 
 
-def test_no_key_at_all_is_an_authentication_error(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_no_key_at_all_is_an_authentication_error(
+    backend_class: type[LiteLLMBackend], monkeypatch: pytest.MonkeyPatch
+) -> None:
     import socket
 
     def no_network(*args: object) -> None:
@@ -411,7 +449,7 @@ def test_no_key_at_all_is_an_authentication_error(monkeypatch: pytest.MonkeyPatc
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     monkeypatch.delenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", raising=False)  # the socket guard here
     monkeypatch.setattr(socket.socket, "connect", no_network)
-    made = LiteLLMBackend("openai/gpt-4o", max_retries=3, backoff_s=0.01)
+    made = backend_class("openai/gpt-4o", max_retries=3, backoff_s=0.01)
     started = time.perf_counter()
     with pytest.raises(LLMAuthenticationError, match="set OPENAI_API_KEY") as caught:
         made.complete(request())
@@ -420,10 +458,12 @@ def test_no_key_at_all_is_an_authentication_error(monkeypatch: pytest.MonkeyPatc
 
 
 @pytest.mark.parametrize("status", [400, 404, 422])
-def test_bad_requests_fail_fast(loopback_llm: LoopbackLLM, status: int) -> None:
+def test_bad_requests_fail_fast(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, status: int
+) -> None:
     loopback_llm.default = Reply(status=status, error_message="unknown parameter 'foo'")
     with pytest.raises(LLMBadRequestError, match="Check the model name") as caught:
-        backend(loopback_llm, max_retries=3).complete(request())
+        backend(backend_class, loopback_llm, max_retries=3).complete(request())
     assert loopback_llm.count == 1
     assert f"HTTP {status}" in str(caught.value)
     assert "unknown parameter 'foo'" in str(caught.value)
@@ -433,15 +473,16 @@ def test_bad_requests_fail_fast(loopback_llm: LoopbackLLM, status: int) -> None:
 
 
 def test_the_key_never_leaks(
+    backend_class: type[LiteLLMBackend],
     loopback_llm: LoopbackLLM,
     capfd: pytest.CaptureFixture[str],
     caplog: pytest.LogCaptureFixture,
 ) -> None:
     caplog.set_level(logging.DEBUG)
     caplog.set_level(logging.DEBUG, logger="LiteLLM")
-    made = backend(loopback_llm, max_retries=1)
+    made = backend(backend_class, loopback_llm, max_retries=1)
     shown = [repr(made), str(made), json.dumps(made.to_config()), repr(vars(made))]
-    built = llm_backends.build({"type": "litellm", "model": "m", "api_key": CANARY})
+    built = llm_backends.build({"type": backend_class._type, "model": "m", "api_key": CANARY})
     shown += [repr(built), repr(vars(built)), repr(to_config(built))]
     shown += [repr(getattr(built, name, None)) for name in dir(built) if "spec" in name]
 
@@ -512,11 +553,25 @@ def test_the_log_filter_redacts_messages_and_tracebacks() -> None:
 
 @pytest.fixture
 def no_litellm_calls(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """Replace litellm's calls by recorders: a guard refusal must never reach them."""
+    """Replace litellm's calls and httpx's sends by recorders: a guard refusal must never reach
+    them (whichever backend makes the call)."""
+    import httpx
+
     import prompt2craft.llm.litellm_backend as module
 
     litellm = module._load_litellm()
     calls: list[str] = []
+
+    def send(*args: object, **kwargs: object) -> None:
+        calls.append("send")
+        raise AssertionError("the guard let a call through")
+
+    async def asend(*args: object, **kwargs: object) -> None:
+        calls.append("asend")
+        raise AssertionError("the guard let a call through")
+
+    monkeypatch.setattr(httpx.Client, "send", send)
+    monkeypatch.setattr(httpx.AsyncClient, "send", asend)
 
     def completion(**kwargs: object) -> None:
         calls.append("completion")
@@ -532,37 +587,42 @@ def no_litellm_calls(monkeypatch: pytest.MonkeyPatch) -> list[str]:
 
 
 def test_the_environment_guard_refuses_cloud_calls(
-    monkeypatch: pytest.MonkeyPatch, no_litellm_calls: list[str]
+    backend_class: type[LiteLLMBackend],
+    monkeypatch: pytest.MonkeyPatch,
+    no_litellm_calls: list[str],
 ) -> None:
     monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
-    made = LiteLLMBackend("openai/gpt-4o", api_key=CANARY)
+    made = backend_class("openai/gpt-4o", api_key=CANARY)
     with pytest.raises(NetworkGuardError, match="no api_base") as caught:
         made.complete(request())
     assert "PROMPT2CRAFT_FORBID_NETWORK_LLM" in str(caught.value)
     with pytest.raises(NetworkGuardError):
         asyncio.run(made.acomplete(request()))
-    remote = LiteLLMBackend("m", api_base="https://llm.example.com/v1")
+    remote = backend_class("m", api_base="https://llm.example.com/v1")
     with pytest.raises(NetworkGuardError, match=r"llm\.example\.com"):
         remote.complete(request())
     assert no_litellm_calls == []
 
 
 def test_the_guard_allows_loopback(
-    loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
-    assert backend(loopback_llm).complete(request()).text == "hello from loopback"
+    assert backend(backend_class, loopback_llm).complete(request()).text == "hello from loopback"
     localhost = loopback_llm.url.replace("127.0.0.1", "localhost")
-    assert backend(loopback_llm, api_base=localhost).complete(request()).text
+    assert backend(backend_class, loopback_llm, api_base=localhost).complete(request()).text
     assert loopback_llm.count == 2
 
 
 def test_the_guard_switch_and_context(
-    loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch, no_litellm_calls: list[str]
+    backend_class: type[LiteLLMBackend],
+    loopback_llm: LoopbackLLM,
+    monkeypatch: pytest.MonkeyPatch,
+    no_litellm_calls: list[str],
 ) -> None:
     monkeypatch.delenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", raising=False)
-    cloud = LiteLLMBackend("anthropic/claude-sonnet-4-5")
-    local = backend(loopback_llm)
+    cloud = backend_class("anthropic/claude-sonnet-4-5")
+    local = backend(backend_class, loopback_llm)
     assert not guard.current_policy().forbidden
     guard.forbid_network_llm()
     with pytest.raises(NetworkGuardError, match="forbid_network_llm"):
@@ -596,12 +656,14 @@ def test_a_non_litellm_failure_is_an_llm_error(
 
     monkeypatch.setattr(litellm, "completion", broken)
     with pytest.raises(LLMError, match="something odd") as caught:
-        backend(loopback_llm).complete(request())
+        backend(LiteLLMBackend, loopback_llm).complete(request())
     assert CANARY not in str(caught.value)
 
 
-def test_the_sent_seed_differs_per_attempt_and_sample(loopback_llm: LoopbackLLM) -> None:
-    made = backend(loopback_llm, send_seed=True)
+def test_the_sent_seed_differs_per_attempt_and_sample(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
+    made = backend(backend_class, loopback_llm, send_seed=True)
     for attempt, sample in ((0, 0), (1, 0), (0, 1)):
         made.complete(request(seed=7).model_copy(update={"attempt": attempt, "sample": sample}))
     seeds = [received.body["seed"] for received in loopback_llm.requests]  # type: ignore[index]

@@ -31,6 +31,9 @@ CASES: dict[str, tuple[str, str]] = {
     "deepseek/": ("deepseek/deepseek-chat", "v1"),
     "xai/": ("xai/grok-4", "v1"),
     "openrouter/": ("openrouter/openai/gpt-4o", "v1"),
+    # the openai_compatible backend (httpx, no litellm): a model at an explicit api_base
+    "openai_compatible openai/": ("openai/gpt-4o-mini", "v1"),
+    "openai_compatible bare name": ("qwen2.5-vl", "v1"),
 }
 
 CHILD = r"""
@@ -49,6 +52,7 @@ sys.path.insert(0, sys.argv[1])
 from loopback_llm import LoopbackLLM, Reply
 from prompt2craft.llm import LLMRequest, guard
 from prompt2craft.llm.litellm_backend import LiteLLMBackend
+from prompt2craft.llm.openai_compatible import OpenAICompatibleBackend
 
 cases = json.loads(sys.argv[2])
 server = LoopbackLLM().start()
@@ -67,7 +71,8 @@ for name, (model, form) in cases.items():
     server.default = Reply(text='[{"Name": "Handle_1"}]')
     del events[:]
     api_base = server.url if form == "v1" else server.url[: -len("/v1")]
-    backend = LiteLLMBackend(model, api_base=api_base, api_key="sk-isolation-test-123456")
+    made = OpenAICompatibleBackend if name.startswith("openai_compatible") else LiteLLMBackend
+    backend = made(model, api_base=api_base, api_key="sk-isolation-test-123456")
     try:
         response = backend.complete(request)
         outcome = {"text": response.text, "structured_output": response.structured_output}
@@ -131,6 +136,7 @@ def test_nothing_is_printed(isolated: dict[str, Any]) -> None:
 def test_each_provider_speaks_its_own_protocol(isolated: dict[str, Any]) -> None:
     paths = {prefix: outcome["paths"] for prefix, outcome in isolated["results"].items()}
     assert paths["openai/"] == ["/v1/chat/completions"]
+    assert paths["openai_compatible openai/"] == ["/v1/chat/completions"]
     assert paths["anthropic/"] == ["/v1/messages"]
     assert paths["gemini/"] == ["/v1/models/gemini-2.5-pro:generateContent"]
     assert paths["ollama/"][0] == "/api/generate"  # then Ollama's /api/show, on that server
@@ -138,3 +144,5 @@ def test_each_provider_speaks_its_own_protocol(isolated: dict[str, Any]) -> None
     structured = {p: o["structured_output"] for p, o in isolated["results"].items()}
     assert structured["openai/"] and structured["anthropic/"] and structured["gemini/"]
     assert not structured["ollama/"] and not structured["bare name (OpenAI-compatible)"]
+    assert structured["openai_compatible openai/"]  # gpt-4o-mini: OPENAI_SCHEMA_MODELS
+    assert not structured["openai_compatible bare name"]

@@ -56,9 +56,9 @@ def secret_base(server: LoopbackLLM) -> str:
     return server.url.replace("http://", f"http://alice:{PASSWORD}@") + f"?api_key={QUERY_KEY}"
 
 
-def spec(server: LoopbackLLM, **options: object) -> dict[str, object]:
+def spec(backend_class: type, server: LoopbackLLM, **options: object) -> dict[str, object]:
     return {
-        "type": "litellm",
+        "type": backend_class._type,  # type: ignore[attr-defined]
         "model": "openai/loopback-model",
         "api_base": secret_base(server),
         "api_key_env": "P2C_REDACTION_TEST_KEY",
@@ -225,9 +225,9 @@ def test_the_log_filter_redacts_every_form() -> None:
 
 
 def test_configs_cache_specs_and_round_trip_hold_no_secret(
-    loopback_llm: LoopbackLLM, tmp_path: Path
+    backend_class: type, loopback_llm: LoopbackLLM, tmp_path: Path
 ) -> None:
-    pipe = p2c.Pipeline(spec(loopback_llm), cache=tmp_path / "cache")
+    pipe = p2c.Pipeline(spec(backend_class, loopback_llm), cache=tmp_path / "cache")
     config = pipe.to_config()
     shown = json.dumps(config)
     assert not leaks(shown), shown
@@ -246,6 +246,7 @@ def test_configs_cache_specs_and_round_trip_hold_no_secret(
 
 
 def test_a_sweep_a_run_and_the_cli_leak_no_secret_anywhere(
+    backend_class: type,
     loopback_llm: LoopbackLLM,
     tmp_path: Path,
     capfd: pytest.CaptureFixture[str],
@@ -266,7 +267,9 @@ def test_a_sweep_a_run_and_the_cli_leak_no_secret_anywhere(
     loopback_llm.script(Reply(status=500, error_message=echo))  # a retry logs the echo
     loopback_llm.responder = answer
     manifest = make_manifest(tmp_path, categories=["bus", "hammer"])
-    pipe = p2c.Pipeline(spec(loopback_llm), strategy="resample", cache=tmp_path / "cache")
+    pipe = p2c.Pipeline(
+        spec(backend_class, loopback_llm), strategy="resample", cache=tmp_path / "cache"
+    )
     run = tmp_path / "run"
     result = sweep([pipe], manifest, out=run, executor="thread", max_error_rate=1.0)
     assert result is not None
@@ -285,10 +288,11 @@ def test_a_sweep_a_run_and_the_cli_leak_no_secret_anywhere(
     assert p2c.CraftResult.load(tmp_path / "result").ok
 
     with pytest.raises(LLMAuthenticationError) as raised:
-        p2c.Pipeline(spec(loopback_llm)).run("hammer")
+        p2c.Pipeline(spec(backend_class, loopback_llm)).run("hammer")
     assert REDACTED in str(raised.value) and not leaks(str(raised.value))
 
     code = main(["generate", "--debug", "--category", "hammer", "--llm", "openai/loopback-model",
+                 "--backend", backend_class._type.removesuffix(".v1"),
                  "--api-base", secret_base(loopback_llm), "--api-key-env",
                  "P2C_REDACTION_TEST_KEY", "--out", str(tmp_path / "cli")])  # fmt: skip
     assert code == 3
@@ -303,12 +307,14 @@ def test_a_sweep_a_run_and_the_cli_leak_no_secret_anywhere(
     assert sent == "Basic " + base64.b64encode(f"alice:{PASSWORD}".encode()).decode()
 
 
-def test_error_messages_from_every_failure_are_redacted(loopback_llm: LoopbackLLM) -> None:
+def test_error_messages_from_every_failure_are_redacted(
+    backend_class: type, loopback_llm: LoopbackLLM
+) -> None:
     echo = f"key {BODY} url {secret_base(loopback_llm)}"
     for status in (400, 401, 429, 500):
         loopback_llm.reset()
         loopback_llm.default = Reply(status=status, error_message=echo)
-        backend = p2c.llm_backends.build({**spec(loopback_llm, max_retries=0)})
+        backend = p2c.llm_backends.build({**spec(backend_class, loopback_llm, max_retries=0)})
         with pytest.raises(LLMError) as raised:
             p2c.Pipeline(backend).run("bus")
         assert not leaks(str(raised.value)), (status, str(raised.value))

@@ -26,6 +26,7 @@ from prompt2craft.llm.litellm_backend import LiteLLMBackend, _load_litellm
 from prompt2craft.llm.spec import backend_spec
 from prompt2craft.llm.structured import (
     WRAPPER_KEY,
+    openai_supports_response_schema,
     plan_response_format,
     plan_response_schema,
     supports_response_schema,
@@ -47,10 +48,15 @@ def request() -> LLMRequest:
     return LLMRequest(messages=({"role": "user", "content": "Build a hammer."},), category="hammer")
 
 
-def made(server: LoopbackLLM, model: str = SUPPORTED, **options: object) -> LiteLLMBackend:
+def made(
+    backend_class: type[LiteLLMBackend],
+    server: LoopbackLLM,
+    model: str = SUPPORTED,
+    **options: object,
+) -> LiteLLMBackend:
     settings: dict[str, object] = {"api_base": server.url, "api_key": KEY, "max_retries": 0}
     settings.update(options)
-    return LiteLLMBackend(model, **settings)  # type: ignore[arg-type]
+    return backend_class(model, **settings)  # type: ignore[arg-type]
 
 
 def sent_format(received: Received) -> object:
@@ -61,12 +67,14 @@ def sent_format(received: Received) -> object:
 # ----------------------------------------------------------------------------- the option
 
 
-def test_the_option_is_validated_and_round_trips() -> None:
+def test_the_option_is_validated_and_round_trips(
+    backend_class: type[LiteLLMBackend],
+) -> None:
     for bad in ("on", "AUTO", True, None, ""):
         with pytest.raises(ConfigurationError, match=r"structured_output must be 'auto'.*'off'"):
-            LiteLLMBackend(SUPPORTED, structured_output=bad)  # type: ignore[arg-type]
-    assert "structured_output" not in LiteLLMBackend(SUPPORTED).to_config()  # auto: the default
-    off = LiteLLMBackend(SUPPORTED, structured_output="off")
+            backend_class(SUPPORTED, structured_output=bad)  # type: ignore[arg-type]
+    assert "structured_output" not in backend_class(SUPPORTED).to_config()  # auto: the default
+    off = backend_class(SUPPORTED, structured_output="off")
     config = off.to_config()
     assert config["structured_output"] == "off"
     assert p2c.llm_backends.build(config).to_config() == config
@@ -124,11 +132,32 @@ def test_the_capability_check_is_litellm_s_and_local(monkeypatch: pytest.MonkeyP
     assert not supports_response_schema(litellm, "no-such-provider/x")
 
 
+OPENAI_NAMES = (
+    "gpt-4o", "gpt-4o-2024-08-06", "gpt-4o-2024-05-13", "gpt-4o-mini", "gpt-4o-mini-2024-07-18",
+    "gpt-4.1", "gpt-4.1-mini", "gpt-4.1-nano-2025-04-14", "gpt-5", "gpt-5-mini", "gpt-5-nano",
+    "gpt-5.1", "o1", "o3", "o3-mini", "o4-mini", "o4-mini-2025-04-16", "gpt-4", "gpt-4-turbo",
+    "gpt-3.5-turbo", "gpt-4o-audio-preview-2024-12-17",
+)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", OPENAI_NAMES)
+def test_the_openai_compatible_table_agrees_with_litellm_s(name: str) -> None:
+    """Without litellm, ``auto`` decides by ``OPENAI_SCHEMA_MODELS``: the same answer as
+    litellm's table for OpenAI's model names (and no schema for names it does not know)."""
+    expected = supports_response_schema(_load_litellm(), f"openai/{name}")
+    assert openai_supports_response_schema(name) is expected
+    assert openai_supports_response_schema(f"openai/{name}") is expected
+    assert not openai_supports_response_schema("qwen2.5-vl")
+    assert not openai_supports_response_schema("loopback-model")
+
+
 # ----------------------------------------------------------------------------- requests
 
 
-def test_auto_sends_the_plan_schema_when_the_model_supports_it(loopback_llm: LoopbackLLM) -> None:
-    response = made(loopback_llm).complete(request())
+def test_auto_sends_the_plan_schema_when_the_model_supports_it(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
+    response = made(backend_class, loopback_llm).complete(request())
     (received,) = loopback_llm.requests
     assert sent_format(received) == plan_response_format()
     assert response.structured_output is True
@@ -138,27 +167,31 @@ def test_auto_sends_the_plan_schema_when_the_model_supports_it(loopback_llm: Loo
     ("model", "mode"), [(SUPPORTED, "off"), ("loopback-model", "auto"), ("qwen2.5-vl", "auto")]
 )
 def test_off_or_unsupported_sends_no_schema(
-    loopback_llm: LoopbackLLM, model: str, mode: str
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, model: str, mode: str
 ) -> None:
-    response = made(loopback_llm, model, structured_output=mode).complete(request())
+    response = made(backend_class, loopback_llm, model, structured_output=mode).complete(request())
     (received,) = loopback_llm.requests
     assert sent_format(received) is None
     assert response.structured_output is False
 
 
-def test_a_response_format_in_params_is_sent_as_given(loopback_llm: LoopbackLLM) -> None:
+def test_a_response_format_in_params_is_sent_as_given(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     own = {"type": "json_object"}
-    response = made(loopback_llm, params={"response_format": own}).complete(request())
+    response = made(backend_class, loopback_llm, params={"response_format": own}).complete(
+        request()
+    )
     assert sent_format(loopback_llm.requests[0]) == own
     assert response.structured_output is False  # not the plan's schema
 
 
 def test_a_refused_schema_is_sent_again_without_it(
-    loopback_llm: LoopbackLLM, caplog: pytest.LogCaptureFixture
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, caplog: pytest.LogCaptureFixture
 ) -> None:
     loopback_llm.script(Reply(status=400, error_message=REFUSAL))
-    backend = made(loopback_llm)
-    with caplog.at_level(logging.WARNING, logger="prompt2craft.llm.litellm_backend"):
+    backend = made(backend_class, loopback_llm)
+    with caplog.at_level(logging.WARNING, logger=backend_class._logger.name):
         response = backend.complete(request())
     assert [sent_format(r) is not None for r in loopback_llm.requests] == [True, False]
     assert response.structured_output is False and response.retries == 1
@@ -169,17 +202,21 @@ def test_a_refused_schema_is_sent_again_without_it(
     assert [sent_format(r) is not None for r in loopback_llm.requests] == [True, False, False]
 
 
-def test_another_bad_request_still_fails_at_once(loopback_llm: LoopbackLLM) -> None:
+def test_another_bad_request_still_fails_at_once(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     loopback_llm.default = Reply(status=400, error_message="unknown parameter 'foo'")
     with pytest.raises(LLMBadRequestError, match="unknown parameter 'foo'"):
-        made(loopback_llm).complete(request())
+        made(backend_class, loopback_llm).complete(request())
     assert loopback_llm.count == 1
 
 
-def test_async_calls_send_and_record_it_too(loopback_llm: LoopbackLLM) -> None:
+def test_async_calls_send_and_record_it_too(
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM
+) -> None:
     import asyncio
 
-    response = asyncio.run(made(loopback_llm).acomplete(request()))
+    response = asyncio.run(made(backend_class, loopback_llm).acomplete(request()))
     assert sent_format(loopback_llm.requests[0]) == plan_response_format()
     assert response.structured_output is True
 
@@ -188,11 +225,12 @@ def test_async_calls_send_and_record_it_too(loopback_llm: LoopbackLLM) -> None:
 
 
 def test_the_wrapped_answer_passes_the_whole_pipeline(
-    loopback_llm: LoopbackLLM, tmp_path: Path
+    backend_class: type[LiteLLMBackend], loopback_llm: LoopbackLLM, tmp_path: Path
 ) -> None:
     template = json.loads(p2c.get_category("hammer").template_json())
     loopback_llm.default = Reply(text=json.dumps({WRAPPER_KEY: template}))
-    spec = {"type": "litellm", "model": SUPPORTED, "api_base": loopback_llm.url, "api_key": KEY}
+    spec = {"type": backend_class._type, "model": SUPPORTED, "api_base": loopback_llm.url,
+            "api_key": KEY}  # fmt: skip
     result = p2c.Pipeline(spec, strategy="none").run("hammer")
     assert result.ok, result.attempts[-1].verdict.summary()
     (attempt,) = result.attempts

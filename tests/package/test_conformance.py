@@ -45,7 +45,7 @@ BACKEND_OPTIONS: dict[str, dict[str, Any]] = {
     "replay.v1": {"responses": [HAMMER]},
     "scripted.v1": {"script": [HAMMER]},
 }
-NETWORK_BACKENDS = {"litellm.v1"}
+NETWORK_BACKENDS = {"litellm.v1", "openai_compatible.v1"}
 """Backends that talk HTTP: built against the loopback server (``api_base``), never a provider."""
 
 
