@@ -81,6 +81,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
         raise ConfigurationError(
             f"cannot save into {args.out}: {error.strerror or error}; choose another --out"
         ) from None
+    # generate renders render.png after simulating: choose the OpenGL backend before mujoco's
+    # first import, so that it loads EGL/OSMesa directly (not GLFW, then a reload)
+    from prompt2craft.stages.physics.gl import choose_before_simulating
+
+    # (render.warm_up() is not started beside the run: measured on 2 busy cores, it added about
+    # 0.09 s of CPU time and won no wall time)
+    choose_before_simulating()
     pipe = _pipeline(args)
     image = Path(args.image) if args.image else None
     if not args.quiet:

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.files import read_bounded, write_atomic
@@ -129,6 +129,8 @@ class CraftResult(BaseModel):
     versions: dict[str, str | None] = Field(default_factory=dict)
     attempt_numbering: Literal["from 1"] = "from 1"
     """How ``chosen`` counts attempts (saved, so ``load`` reads older files right)."""
+    _views: _ViewCache = PrivateAttr(default_factory=lambda: _ViewCache())
+    """Renders (PNG) and the notebook picture already made for this result (see ``render``)."""
 
     # ------------------------------------------------------------------ reading
 
@@ -256,16 +258,26 @@ class CraftResult(BaseModel):
         OpenGL)."""
         from prompt2craft.stages.physics.render import render_png
 
-        return render_png(self._placed("render"), width=width, height=height, camera=camera)
+        assembly = self._placed("render")
+        key = ("png", width, height, camera)
+        found = self._views.get(key, assembly)
+        if found is None:  # made once per size and camera: a render is ~0.1-0.5 s, the craft fixed
+            found = render_png(assembly, width=width, height=height, camera=camera)
+            self._views.put(key, assembly, found)
+        return found  # type: ignore[no-any-return]
 
     def _repr_html_(self) -> str:
         picture = ""
-        if self.assembly is not None:
-            try:
-                data = base64.b64encode(self.render(width=320, height=240)).decode("ascii")
-                picture = f'<img src="data:image/png;base64,{data}" style="float:right"/>'
-            except Exception as error:  # no GL in this notebook: the summary is still useful
-                picture = f"<i>(no picture: {html.escape(str(error).splitlines()[0])})</i>"
+        assembly = self.assembly
+        if assembly is not None:
+            picture = self._views.get(("html",), assembly) or ""
+            if not picture:  # the first display renders; later ones reuse the picture
+                try:
+                    data = base64.b64encode(self.render(width=320, height=240)).decode("ascii")
+                    picture = f'<img src="data:image/png;base64,{data}" style="float:right"/>'
+                except Exception as error:  # no GL in this notebook: the summary is still useful
+                    picture = f"<i>(no picture: {html.escape(str(error).splitlines()[0])})</i>"
+                self._views.put(("html",), assembly, picture)
         rows = "".join(
             f"<tr><td>{a.sample}</td><td>{a.number}</td><td>{'ok' if a.ok else 'failed'}</td>"
             f"<td>{html.escape(a.verdict.failed_stage or '')}</td>"
@@ -383,6 +395,34 @@ class CraftResult(BaseModel):
             raise ConfigurationError(
                 f"{source} is not a saved CraftResult ({first}); save one with result.save(dir)"
             ) from None
+
+
+class _ViewCache:
+    """What ``CraftResult.render`` and ``_repr_html_`` made, by what was asked (size, camera),
+    each kept with the assembly it shows: a result copied with other attempts (``model_copy``
+    shares this cache) finds a different assembly and renders again. Never part of the result's
+    value: every cache equals every other, so results compare as before; a few entries at most.
+    """
+
+    __slots__ = ("entries",)
+    LIMIT = 8
+
+    def __init__(self) -> None:
+        self.entries: dict[tuple[Any, ...], tuple[Any, Any]] = {}
+
+    def get(self, key: tuple[Any, ...], assembly: Any) -> Any:
+        entry = self.entries.get(key)
+        return entry[1] if entry is not None and entry[0] is assembly else None
+
+    def put(self, key: tuple[Any, ...], assembly: Any, value: Any) -> None:
+        if key not in self.entries and len(self.entries) >= self.LIMIT:
+            self.entries.pop(next(iter(self.entries)), None)  # the oldest
+        self.entries[key] = (assembly, value)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _ViewCache)
+
+    __hash__ = None  # type: ignore[assignment]
 
 
 def _numbered_from_1(data: Any) -> Any:

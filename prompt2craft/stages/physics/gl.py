@@ -122,3 +122,30 @@ def _mujoco_for_rendering() -> ModuleType:
             module.GLContext = new.GLContext  # type: ignore[attr-defined]
         record_gl(wanted)
     return module
+
+
+def gl_context_class(module: ModuleType) -> type | None:
+    """The ``GLContext`` class MuJoCo's renderer would use now (after ``mujoco_for_rendering``),
+    or None when MuJoCo has none (``MUJOCO_GL`` disables OpenGL)."""
+    for name in _GL_CONTEXT_MODULES:
+        context = sys.modules.get(name)
+        if context is not None:
+            found = getattr(context, "GLContext", None)
+            return found if isinstance(found, type) else None
+    found = getattr(module, "GLContext", None)
+    return found if isinstance(found, type) else None
+
+
+def choose_before_simulating() -> str | None:
+    """``configure_gl`` now, for a process that will render after simulating (the CLI's
+    ``generate``): mujoco's first import then loads the chosen backend's GL context at once,
+    instead of GLFW's (MuJoCo's default, about 50 ms, which rendering never uses) and a reload
+    of it when rendering. Does nothing once mujoco is imported. Cheap: a few ``dlopen``.
+
+    Returns:
+        The backend in effect (``MUJOCO_GL``), or None when unset.
+    """
+    with _LOCK:
+        if "mujoco" in sys.modules:
+            return _user_value()
+        return configure_gl()

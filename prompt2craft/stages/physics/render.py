@@ -7,11 +7,24 @@ backend tried and the Debian packages to install (a setup problem: CLI exit 2). 
 fails to render once the context exists is ``RenderInternalError``, both a ``RenderError`` and an
 ``InternalError`` (prompt2craft's or the driver's failure, not the setup's: CLI exit 70).
 Rendering never crashes the interpreter and importing this module does not import mujoco.
+
+One OpenGL context per process: the first render creates it and every later render reuses it
+(creating one, and the first use of textures in it, costs Mesa's software renderer about 0.2 s
+of JIT compilation; a later render in the same context about 0.02 s plus the frame). Each render
+makes it current for its own duration only (``as_current``), under a lock, so renders from worker
+threads are serialised and never find it current elsewhere; it is freed at exit (``atexit``),
+and a forked child or a change of backend gets a fresh one. The per-model part (MuJoCo's
+``MjrContext``: textures, meshes, the offscreen framebuffer) is made for each render and freed
+after it. ``close_shared_context`` frees the context earlier.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import io
+import os
+import threading
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,8 +51,10 @@ __all__ = [
     "RenderInternalError",
     "check_png_target",
     "check_render_size",
+    "close_shared_context",
     "configure_gl",
     "render_png",
+    "warm_up",
 ]
 
 MAX_RENDER_SIDE_PX = 4096
@@ -174,25 +189,8 @@ def render_png(
     # The offscreen buffer must hold the image; growing it only affects rendering.
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
-    try:
-        with warnings.catch_warnings():  # GLFW warns before failing; the error says it all
-            warnings.simplefilter("ignore")
-            renderer = mj.Renderer(model, height=height, width=width)
-    except Exception as error:
-        raise _render_error("creating the OpenGL context", error) from error
-    try:
-        renderer.update_scene(data, camera=camera_id)
-        pixels = renderer.render()
-    except Exception as error:
-        found = internal_error(
-            f"MuJoCo rendering a frame with {describe_backend()}",
-            error,
-            library="mujoco",
-            outcome="nothing was rendered",
-        )
-        raise RenderInternalError(str(found), component=found.component) from error
-    finally:
-        renderer.close()
+    with _SHARED.lock:  # one render at a time in the shared context (see the module docstring)
+        pixels = _render_frame(mj, model, data, camera_id, width, height)
     buffer = io.BytesIO()
     Image.fromarray(pixels).save(buffer, format="PNG")
     png = buffer.getvalue()
@@ -201,3 +199,216 @@ def render_png(
 
         write_atomic({target: png})
     return png
+
+
+class _Shared:
+    """The process's one OpenGL context for rendering, and the lock that serialises its use."""
+
+    def __init__(self) -> None:
+        self.lock = threading.RLock()
+        self.context: Any = None
+        self.kind: Any = None  # the GLContext class it was made with (a backend change: remade)
+        self.size = (0, 0)
+        self.pid = 0
+        self.created = 0  # contexts made by this process (tests check that renders reuse one)
+        self.registered = False
+        self.warm = 0  # the pid whose context ``warm_up`` drew in
+
+
+_SHARED = _Shared()
+
+_MIN_SIZE = (640, 480)
+"""The smallest context made (OSMesa allocates a buffer this size: 4.9 MB), so that the usual
+sizes (``render``'s 640 x 480, ``save``'s 320 x 240) never need a bigger one."""
+
+
+def _shared_context(mj: Any, width: int, height: int) -> Any:
+    """The shared context, made on first use, or again after a fork, a backend change or a
+    bigger size than it was made for (OSMesa's buffer has a size; EGL's ignores it). Called
+    with ``_SHARED.lock`` held."""
+    kind = _context_class(mj)
+    shared = _SHARED
+    sized = kind is not None and not kind.__module__.startswith("mujoco.egl")  # EGL: unused
+    if shared.context is not None and (
+        shared.pid != os.getpid()
+        or shared.kind is not kind
+        or (sized and (width > shared.size[0] or height > shared.size[1]))
+    ):
+        if shared.pid == os.getpid():
+            _free(shared.context)
+        shared.context = None  # a forked child never frees its parent's context
+    if shared.context is None:
+        if kind is None:
+            raise RuntimeError("MuJoCo has no OpenGL context class (MUJOCO_GL disables it)")
+        size = (max(width, shared.size[0], _MIN_SIZE[0]), max(height, shared.size[1], _MIN_SIZE[1]))
+        with warnings.catch_warnings():  # GLFW warns before failing; the error says it all
+            warnings.simplefilter("ignore")
+            shared.context = kind(*size)
+        shared.kind, shared.size, shared.pid = kind, size, os.getpid()
+        shared.created += 1
+        if not shared.registered:
+            # registered after mujoco.egl registers its display's teardown: runs before it
+            atexit.register(close_shared_context)
+            shared.registered = True
+    return shared.context
+
+
+def _context_class(mj: Any) -> Any:
+    from prompt2craft.stages.physics.gl import gl_context_class
+
+    return gl_context_class(mj)
+
+
+def _free(context: Any) -> None:
+    with contextlib.suppress(Exception):  # at exit or after a driver failure: nothing to do
+        context.free()
+
+
+def close_shared_context() -> None:
+    """Free the process's shared OpenGL context (the next render makes a new one). Called at
+    exit; harmless when there is none."""
+    with _SHARED.lock:
+        if _SHARED.context is not None and _SHARED.pid == os.getpid():
+            _free(_SHARED.context)
+        _SHARED.context = None
+        _SHARED.size = (0, 0)
+
+
+def _render_frame(
+    mj: Any, model: mujoco.MjModel, data: mujoco.MjData, camera_id: int, width: int, height: int
+) -> Any:
+    """The RGB pixels of one frame, drawn in the shared context by MuJoCo's own ``Renderer``
+    code (``_context_renderer``), so the image is the one ``mujoco.Renderer`` draws."""
+    try:
+        context = _shared_context(mj, width, height)
+        current = context.as_current()
+        current.__enter__()
+    except Exception as error:
+        raise _render_error("creating the OpenGL context", error) from error
+    try:
+        try:
+            renderer = _context_renderer(mj, model, context, width, height)
+        except Exception as error:
+            raise _render_error("creating the OpenGL context", error) from error
+        try:
+            renderer.update_scene(data, camera=camera_id)
+            return renderer.render()
+        except Exception as error:
+            found = internal_error(
+                f"MuJoCo rendering a frame with {describe_backend()}",
+                error,
+                library="mujoco",
+                outcome="nothing was rendered",
+            )
+            raise RenderInternalError(str(found), component=found.component) from error
+        finally:
+            renderer.close()
+    finally:
+        current.__exit__(None, None, None)  # not current in this thread any more
+
+
+def _context_renderer_class(mj: Any) -> type:
+    """``mujoco.Renderer`` drawing into a given context: its ``update_scene`` and ``render``
+    as they are (same scene, camera and read-back, so the same pixels), with a model's
+    ``MjrContext`` made in that context and freed by ``close`` while the context stays."""
+    base = mj.Renderer
+
+    class ContextRenderer(base):  # type: ignore[misc, valid-type]
+        def __init__(self, model: Any, context: Any, width: int, height: int) -> None:
+            self._gl_context = None
+            self._mjr_context = None
+            self._width, self._height, self._model = width, height, model
+            self._scene = mj.MjvScene(model=model, maxgeom=10000)
+            self._scene_option = mj.MjvOption()
+            self._rect = mj.MjrRect(0, 0, width, height)
+            self._depth_rendering = False
+            self._segmentation_rendering = False
+            quality = model.vis.quality
+            shadowsize = int(quality.shadowsize)
+            if not any(model.light_castshadow):  # no shadow is drawn: skip the 4096² map
+                quality.shadowsize = 0  # (about 40 ms under Mesa; the image is the same)
+            try:
+                self._mjr_context = mj.MjrContext(model, mj.mjtFontScale.mjFONTSCALE_150.value)
+            finally:
+                quality.shadowsize = shadowsize
+            mj.mjr_setBuffer(mj.mjtFramebuffer.mjFB_OFFSCREEN.value, self._mjr_context)
+            self._mjr_context.readDepthMap = mj.mjtDepthMap.mjDEPTH_ZEROFAR
+            self._gl_context = context  # truthy: render() makes it current and flips rows
+
+        def close(self) -> None:  # frees the model's MjrContext; the shared context stays
+            if self._mjr_context is not None:
+                self._mjr_context.free()
+            self._mjr_context = None
+            self._gl_context = None
+
+    return ContextRenderer
+
+
+_RENDERER_CLASSES: dict[Any, type] = {}
+
+
+def _context_renderer(mj: Any, model: Any, context: Any, width: int, height: int) -> Any:
+    cls = _RENDERER_CLASSES.get(mj.Renderer)
+    if cls is None:
+        cls = _RENDERER_CLASSES[mj.Renderer] = _context_renderer_class(mj)
+    return cls(model, context, width, height)
+
+
+_WARM_MJCF = """<mujoco>
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1=".95 .97 1" rgb2=".6 .7 .82"
+             width="256" height="1536"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1=".82 .84 .86" rgb2=".7 .72 .75"
+             width="256" height="256"/>
+    <material name="floor" texture="grid" texrepeat="1 1" texuniform="true"/>
+    <mesh name="piece" vertex="0 0 0  .1 0 0  0 .1 0  0 0 .1"/>
+  </asset>
+  <worldbody>
+    <light directional="true" pos="0 0 2" dir="-.3 .4 -1" castshadow="false"/>
+    <light directional="true" pos="1 -1 1" dir="-1 1 -.5" specular="0 0 0" castshadow="false"/>
+    <camera name="iso" pos="1 -1 1" xyaxes="1 1 0 -.4 .4 .8"/>
+    <geom type="plane" size="0 0 1" material="floor"/>
+    <geom type="box" size=".1 .1 .1" pos="0 0 .1" rgba=".8 .3 .2 1"/>
+    <geom type="cylinder" size=".05 .1" pos=".3 0 .1" rgba=".2 .3 .8 1"/>
+    <geom type="mesh" mesh="piece" pos="0 .3 0" rgba=".2 .8 .3 1"/>
+  </worldbody>
+</mujoco>"""
+"""A small scene with what a craft's model draws (the sky and floor textures, lit boxes,
+cylinders and meshes), for ``warm_up``."""
+
+
+def warm_up(*, background: bool = True) -> threading.Thread | None:
+    """Make the shared OpenGL context and draw one small frame in it, so that the first real
+    render skips the one-time costs (context creation, Mesa compiling its texture and shader
+    code: about 0.2-0.3 s with the software renderer). For a process that will render later
+    and has a core to spare meanwhile (a notebook or a server at start-up); the image of a later
+    render is the same. Any failure is silent: the real render reports it. (The CLI's
+    ``generate`` does not call it: on 2 busy cores it cost CPU time and won no wall time.)
+
+    Returns:
+        The thread (``background=True``), else None once done.
+    """
+    if background:
+        thread = threading.Thread(target=_warm, name="prompt2craft-gl-warm-up", daemon=True)
+        thread.start()
+        return thread
+    _warm()
+    return None
+
+
+def _warm() -> None:
+    try:
+        from prompt2craft.stages.physics.mujoco_import import import_mujoco
+
+        import_mujoco()  # the simulation's import (safe whatever MUJOCO_GL is), if not done yet
+        mj = mujoco_for_rendering()
+        with _SHARED.lock:
+            if _SHARED.warm == os.getpid() and _SHARED.context is not None:
+                return
+            model = mj.MjModel.from_xml_string(_WARM_MJCF)
+            data = mj.MjData(model)
+            mj.mj_forward(model, data)
+            _render_frame(mj, model, data, 0, 64, 48)
+            _SHARED.warm = os.getpid()
+    except Exception:  # no GL here: the real render raises the RenderError
+        pass
