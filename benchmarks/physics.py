@@ -1,28 +1,28 @@
 """Benchmark the physics function tests: wall time per test per template, and our overhead.
 
-Baselines, measured in the same run:
-- ``bare``: a bare ``mujoco.mj_step`` loop over the same compiled model (the test's own, with its
-  pegs and drivers) for the same number of steps, nothing applied: the craft stands still, so
-  MuJoCo itself does less work than under the test's pushes (a rolling craft's wheels turning in
-  their holes cost MuJoCo 1.4-1.6x the steps of the craft standing still);
-- ``replay``: a bare ``mj_step`` loop over the same model fed the same inputs as our run (the
-  applied forces ``xfrc_applied``/``qfrc_applied`` and mocap targets, recorded from our run and
-  written only on the steps where they change): the same trajectory, so the same MuJoCo work;
+Baselines, measured in the same run, over the same compiled model (the test's own, with its pegs
+and drivers) from the same initial state:
+- ``replay``: bare ``mujoco.mj_step`` fed the same inputs as our run (the applied forces
+  ``xfrc_applied``/``qfrc_applied`` and mocap targets, recorded from our run and written only
+  before the steps where they change; the steps between run as one ``mj_step(m, d, n)`` call):
+  the same trajectory, so the same MuJoCo work, with no Python per step;
+- ``bare``: the same number of steps with nothing applied (the craft stands still); ``bare /
+  replay`` is printed (``push``): how much more work MuJoCo does under the test's push;
 - ``steps``: the time spent inside ``mj_step`` during our own run (same trajectory).
-``loop`` is the test's run (its hooks and every step, ``FunctionResult.loop_s``); ``overhead`` =
-loop / replay (the target, <= 1.5), ``still`` = loop / bare (the old figure, which counts
-MuJoCo's extra work under the push as ours) and ``own`` = loop / steps: the cost of the hooks and
-the shared failure checks. Model building (``build``) and the rest of a run (``run`` = the whole
-call) are shown apart.
+``loop`` is the test's run (its hooks and every step, ``FunctionResult.loop_s``); ``build`` the
+model build and compile (``FunctionResult.build_s``); ``overhead`` = loop / replay (targets:
+support <= 1.3, every test <= 1.5), ``+build`` = (build + loop) / replay (what a judge pays for
+physics against MuJoCo's steps alone) and ``own`` = loop / steps: the cost of the hooks and the
+shared failure checks. ``run`` is the whole call.
 
-Where the per-step Python time went (pyinstrument, truck, before the changes): 10 % of the loop
-in ``Simulation._check_separation`` (every ``mj_geomDistance`` between the geoms of every
+Where the per-step Python time went (pyinstrument, truck, before the changes of issue 20): 10 % of
+the loop in ``Simulation._check_separation`` (every ``mj_geomDistance`` between the geoms of every
 NON_FIXED pair, wheels being 24 convex pieces, and a Python set of frozensets of the contacts), 5 %
 in ``RollingTest.after_step`` (``np.trace``/``np.clip`` on scalars), 2 % in ``_check_stable``
-(enum look-ups, ``np.max``) and 2 % in ``Simulation.step`` itself (an ``import`` and a property per
-step). Now: the separation check stops at the first geom pair within the limit (trying first the
-pair that cleared it last time) and finds the touching pairs with numpy; the rest is computed
-once in ``Simulation.__post_init__``. Verdicts and measurements are unchanged.
+(enum look-ups, ``np.max``) and 2 % in ``Simulation.step`` itself. Since issue 22 the built-in
+tests run through ``FunctionTest.step_through``: the steps between two samples, checks or load
+changes run as one ``mj_step(m, d, n)`` call (bit-identical states, tests/stages/physics/
+test_step_through.py), so the Python loop costs per sample, not per step.
 
 Then each template's function test in every version (v1, v2, v3) in the same run: the median
 wall time of a run (model building included), v3 against its v1 (target <= 2x),
@@ -60,13 +60,12 @@ def _craft_and_data(category: str) -> tuple[object, object]:
 
 
 def bare_loop_s(category: str, steps: int) -> float:
-    """Seconds of a bare loop of ``steps`` steps over the function test's own model."""
+    """Seconds of ``steps`` bare steps (one C call) over the function test's own model."""
     import mujoco
 
     craft, data = _craft_and_data(category)
     start = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(craft.model, data)
+    mujoco.mj_step(craft.model, data, steps)
     return time.perf_counter() - start
 
 
@@ -75,39 +74,39 @@ Inputs = list[tuple[int, object, object, object]]
 
 
 def replay_loop_s(category: str, inputs: Inputs, steps: int) -> float:
-    """Seconds of a bare ``mj_step`` loop fed ``inputs`` (the same trajectory as the run)."""
+    """Seconds of bare ``mj_step`` fed ``inputs`` (the same trajectory as the run): the steps
+    between two changes of the inputs run as one C call."""
     import mujoco
 
     craft, data = _craft_and_data(category)
     model = craft.model
-    events = iter(inputs)
-    event = next(events, None)
+    marks = [index for index, *_ in inputs if index < steps] + [steps]
     start = time.perf_counter()
-    for index in range(steps):
-        if event is not None and event[0] == index:
-            data.xfrc_applied[:], data.qfrc_applied[:], data.mocap_pos[:] = event[1:]
-            event = next(events, None)
-        mujoco.mj_step(model, data)
+    for (index, xfrc, qfrc, mocap), following in zip(inputs, marks[1:], strict=False):
+        data.xfrc_applied[:], data.qfrc_applied[:], data.mocap_pos[:] = xfrc, qfrc, mocap
+        if following > index:
+            mujoco.mj_step(model, data, following - index)
     return time.perf_counter() - start
 
 
 @contextlib.contextmanager
 def recorded_inputs() -> Iterator[Inputs]:
-    """Record the inputs of every ``mujoco.mj_step`` call made inside the block."""
+    """Record the inputs of every ``mujoco.mj_step`` call made inside the block (a call of
+    ``nstep`` steps keeps its inputs for all of them)."""
     import mujoco
     import numpy as np
 
     original, inputs = mujoco.mj_step, []
     state = {"index": 0, "last": None}
 
-    def step(model: object, data: object) -> None:
+    def step(model: object, data: object, nstep: int = 1) -> None:
         now = (data.xfrc_applied, data.qfrc_applied, data.mocap_pos)
         last = state["last"]
         if last is None or not all(np.array_equal(a, b) for a, b in zip(now, last, strict=True)):
             state["last"] = tuple(np.array(a) for a in now)
             inputs.append((state["index"], *state["last"]))
-        state["index"] += 1
-        original(model, data)
+        state["index"] += nstep
+        original(model, data, nstep)
 
     mujoco.mj_step = step
     try:
@@ -123,9 +122,9 @@ def timed_steps() -> Iterator[list[float]]:
 
     original, spent = mujoco.mj_step, [0.0]
 
-    def step(model: object, data: object) -> None:
+    def step(model: object, data: object, nstep: int = 1) -> None:
         start = time.perf_counter()
-        original(model, data)
+        original(model, data, nstep)
         spent[0] += time.perf_counter() - start
 
     mujoco.mj_step = step
@@ -144,10 +143,10 @@ def main() -> None:
     print(f"median of {args.repeat} runs; times in seconds")
     print(
         f"{'template':<11} {'test':<8} {'free':>4} {'steps':>5} {'run':>6} {'build':>6} "
-        f"{'loop':>6} {'bare':>6} {'replay':>6} {'steps':>6} {'overhead':>8} {'still':>5} "
-        f"{'own':>5}  verdict"
+        f"{'loop':>6} {'replay':>6} {'bare':>6} {'steps':>6} {'overhead':>8} {'+build':>6} "
+        f"{'push':>5} {'own':>5}  verdict"
     )
-    worst = 0.0
+    worst, worst_support = 0.0, 0.0
     for name in p2c.categories.names():
         category = p2c.get_category(name)
         assembly = place(category.template).assembly
@@ -169,17 +168,20 @@ def main() -> None:
             statistics.median(v) for v in (runs, builds, loops, bares, replays, inside)
         )
         worst = max(worst, loop / replay)
+        if category.function == "support":
+            worst_support = max(worst_support, loop / replay)
         print(
             f"{name:<11} {category.function:<8} {'yes' if free else 'no':>4} "
             f"{result.measurements['steps']:>5} {run:>6.3f} {build:>6.3f} {loop:>6.3f} "
-            f"{bare:>6.3f} {replay:>6.3f} {steps:>6.3f} {loop / replay:>8.2f} "
-            f"{loop / bare:>5.2f} {loop / steps:>5.2f}  "
+            f"{replay:>6.3f} {bare:>6.3f} {steps:>6.3f} {loop / replay:>8.2f} "
+            f"{(build + loop) / replay:>6.2f} {bare / replay:>5.2f} {loop / steps:>5.2f}  "
             f"{'pass' if result.ok else result.report.codes}"
         )
-    status = "ok" if worst <= 1.5 else "MISSED"
     print(
         f"targets: run < 0.5 s without interlocked free parts, < 1 s with; overhead (loop / "
-        f"replay) <= 1.5: worst {worst:.2f}, {status}"
+        f"replay) <= 1.3 for support: worst {worst_support:.2f}, "
+        f"{'ok' if worst_support <= 1.3 else 'MISSED'}; <= 1.5 for every test: worst "
+        f"{worst:.2f}, {'ok' if worst <= 1.5 else 'MISSED'}"
     )
     v2_runs(args.repeat)
 

@@ -12,7 +12,14 @@ the figures are steady-state throughput; the start-up is printed apart.
 
 Per-worker efficiency = (crafts/s of the executor / workers) / (crafts/s of the baseline):
 1.0 means the executor adds nothing per craft; on a machine with fewer free cores than workers
-it falls accordingly.
+it falls accordingly. The serial baseline is CPU time (``time.process_time``), the best of
+``--repeat`` runs: a wall-time median on a busy 2-core box is noisy enough to put a worker above
+the serial rate.
+
+First, the cost of judging with physics: the eight templates (every one passes its function
+test), judged ``--repeat`` times each with seeds 0, 1, ..., as crafts judged per CPU-second
+(best of the repeats), against the same run with the per-step loop of issue 22's
+``FunctionTest.step_through`` put back (target: >= 30 crafts per CPU-second).
 """
 
 from __future__ import annotations
@@ -52,10 +59,49 @@ def jobs(count: int) -> list[Job]:
 
 
 def run_serial(work: list[Job]) -> float:
-    start = time.perf_counter()
+    """CPU seconds of judging ``work`` one after another in this process."""
+    start = time.process_time()
     for judge, answer, seed in work:
         _judge_job(judge, answer, seed)
-    return time.perf_counter() - start
+    return time.process_time() - start
+
+
+def _per_step(self, sim, rng, total, *, every, changes=(), stop=None):  # type: ignore[no-untyped-def]
+    """``FunctionTest.step_through`` before issue 22: every step through Python."""
+    for _ in range(total):
+        self.before_step(sim, rng)
+        sim.step()
+        self.after_step(sim)
+        if stop is not None and stop():
+            return
+
+
+def template_rates(repeat: int) -> None:
+    """Crafts judged per CPU-second over the eight templates, now and with the per-step loop."""
+    from prompt2craft.stages.physics.functions.base import FunctionTest
+
+    pipe = p2c.Pipeline({"type": "offline"})
+    work = [
+        (pipe.judge_for(name), p2c.get_category(name).template_json(), seed)
+        for seed in range(2)
+        for name in sorted(p2c.categories.names())
+    ]
+    assert all(judge(answer, seed=seed).ok for judge, answer, seed in work)
+    fast_loop = FunctionTest.step_through
+    rates = {}
+    for label, loop in (("per-step loop (before)", _per_step), ("step_through (now)", fast_loop)):
+        FunctionTest.step_through = loop  # type: ignore[method-assign]
+        try:
+            best = min(run_serial(work) for _ in range(repeat))
+        finally:
+            FunctionTest.step_through = fast_loop  # type: ignore[method-assign]
+        rates[label] = len(work) / best
+        print(f"templates, {label}: {len(work)} crafts in {best:.3f} CPU-s, "
+              f"{rates[label]:.1f} crafts per CPU-second")  # fmt: skip
+    now, before = rates["step_through (now)"], rates["per-step loop (before)"]
+    status = "ok" if now >= 30 else "MISSED"
+    print(f"target >= 30 crafts per CPU-second with physics: {now:.1f} ({now / before:.2f}x the "
+          f"per-step loop), {status}\n")  # fmt: skip
 
 
 def run_pool(pool: concurrent.futures.Executor, work: list[Job]) -> float:
@@ -98,15 +144,17 @@ def main() -> None:
     args = parser.parse_args()
     names = [name.strip() for name in args.executors.split(",") if name.strip()]
     warm_up()
+    template_rates(args.repeat)
     work = jobs(args.crafts)
     passing = sum(judge(answer, seed=seed).ok for judge, answer, seed in work)
     print(
         f"{len(work)} crafts ({passing} pass every stage), "
         f"{args.workers} workers, {os.cpu_count()} CPUs, median of {args.repeat}"
     )
-    serial = statistics.median(run_serial(work) for _ in range(args.repeat))
+    serial = min(run_serial(work) for _ in range(args.repeat))
     base_rate = len(work) / serial
-    print(f"serial (baseline): {serial:.2f} s, {base_rate:.1f} crafts/s")
+    print(f"serial (baseline, best CPU time of {args.repeat}): {serial:.2f} s, "
+          f"{base_rate:.1f} crafts/s")  # fmt: skip
     for name in names:
         if name == "serial":
             continue

@@ -106,10 +106,11 @@ def watch_parent(parent: int) -> None:
 
 
 def warm_up() -> None:
-    """Import the stages' engines on this thread (lazy imports race when threads judge first)."""
+    """Import the stages' engines on this thread (lazy imports race when threads judge first):
+    only what judging uses (coal, manifold3d, mujoco and the stages; not trimesh, Pillow or
+    litellm: tests/evaluation/test_worker_imports.py)."""
     import coal  # noqa: F401
     import manifold3d  # noqa: F401
-    import trimesh  # noqa: F401
 
     import prompt2craft.stages.format.parse
     import prompt2craft.stages.physics.stage

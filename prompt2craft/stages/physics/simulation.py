@@ -126,7 +126,12 @@ class Simulation:
     _ungrounded: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     _held: list[tuple[str, np.ndarray, np.ndarray | None]] = field(default_factory=list)
     _body_ids: dict[str, int] = field(default_factory=dict)
+    _positions_of: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, repr=False
+    )
     _pushed: bool = False
+    _floor_id: int = -1
+    _late_geom: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool), repr=False)
     # Per-step fast paths, set in __post_init__ (see ``step``; no behaviour of their own).
     _mj_step: Any = field(default=None, repr=False)
     _model: Any = field(default=None, repr=False)
@@ -163,6 +168,10 @@ class Simulation:
             self._part_of_geom[self.craft.part_geoms[part]] = index
             self._part_of_geom[self.craft.floor_geoms[part]] = index
         self._ungrounded = np.array([not self._grounded[p] for p in self._part_names] + [False])
+        self._floor_id = floor
+        # geom id -> it belongs to a part that was not on the ground at t = 0 (the floor: no)
+        self._late_geom = self._ungrounded[self._part_of_geom]
+        self._late_geom[floor] = False
         bodies = {part: self.craft.body_of_part[part] for part in self.craft.part_geoms}
         self._pairs = sorted(
             {
@@ -236,9 +245,15 @@ class Simulation:
 
     def positions(self, parts: list[str]) -> np.ndarray:
         """World positions (m, one row per part) of the centres of ``parts``, vectorised."""
-        bodies = [self.body_id(part) for part in parts]
-        offsets = np.array([self._offsets[part] for part in parts])
+        key = tuple(parts)
+        found = self._positions_of.get(key)
+        if found is None:  # the body ids and offsets of a list of parts, found once
+            bodies = np.array([self.body_id(part) for part in parts], dtype=int)
+            offsets = np.array([self._offsets[part] for part in parts]).reshape(-1, 3)
+            found = self._positions_of[key] = (bodies, offsets)
+        bodies, offsets = found
         rotations = self.data.xmat[bodies].reshape(-1, 3, 3)
+        # einsum, not matmul: matmul sums in another order (not bit-identical)
         return self.data.xpos[bodies] + np.einsum("nij,nj->ni", rotations, offsets)
 
     def part_point(self, part: str, local_mm: Iterable[float]) -> np.ndarray:
@@ -379,15 +394,21 @@ class Simulation:
         if not ncon:
             return
         contacts = self.data.contact
-        pairs = contacts.geom[:ncon][contacts.exclude[:ncon] == 0]  # excluded: in a gap, no force
-        floor = self.craft.floor_geom_id
-        others = np.where(
-            pairs[:, 0] == floor, pairs[:, 1], np.where(pairs[:, 1] == floor, pairs[:, 0], -1)
+        pairs = contacts.geom[:ncon]
+        floor, late = self._floor_id, self._late_geom
+        # contacts of the floor with a geom of a part that was clear of the ground at t = 0,
+        # in contact order; the exclusion flags (in a gap, no force) only read when one is
+        hit = ((pairs[:, 0] == floor) & late[pairs[:, 1]]) | (
+            (pairs[:, 1] == floor) & late[pairs[:, 0]]
         )
-        parts = np.where(others >= 0, self._part_of_geom[np.maximum(others, 0)], -1)
-        late = parts[self._ungrounded[parts]]
-        if late.size:
-            part = self._part_names[int(late[0])]
+        if not hit.any():
+            return
+        hit &= contacts.exclude[:ncon] == 0
+        found = np.flatnonzero(hit)
+        if found.size:
+            first, second = pairs[int(found[0])]
+            other = int(second if first == floor else first)
+            part = self._part_names[int(self._part_of_geom[other])]
             raise _Stop(
                 Failure(
                     code="physics.ground_contact",
