@@ -1,12 +1,15 @@
 """Benchmark the geometry stage per craft: placement, collision.v1, contacts.v1, connectivity.
 
-Second way, measured in the same run: the collision verdict of every pair of parts from the
-manifold kernel's ``intersection_volume`` alone (no bounding-box filter, no coal), colliding when
+Second way, measured in the same run: the same broad phase (``collision.candidate_pairs``: the
+pairs whose bounding boxes overlap by more than ``tolerance_mm`` on every axis), then the
+manifold kernel's ``intersection_volume`` as the narrow phase instead of coal, colliding when
 the shared volume exceeds a layer ``tolerance_mm`` thick over the cross-section of the pair's
-bounding-box overlap. Both ways must give the same colliding pairs on every craft: the shipped
-templates, a synthetic 10-part craft without holes, and broken variants (disagreements are
-printed and make the exit status 1). Prints median milliseconds (fresh geometry on every run,
-meshes of holed parts included) and the ratio coal / manifold.
+bounding-box overlap. So the two ways differ in the narrow phase only (an exact mesh boolean
+against coal's penetration depth), a real alternative. Both must give the same colliding pairs
+on every craft: the shipped templates, a synthetic 10-part craft without holes, and broken
+variants (disagreements are printed and make the exit status 1). Prints median milliseconds
+(fresh geometry on every run, meshes of holed parts included), the pairs past the broad phase,
+and the ratio coal / manifold.
 
 Targets (2 cores): a 10-part craft's collision check under 5 ms without holes, under 20 ms with.
 
@@ -101,16 +104,17 @@ def crafts() -> dict[str, CraftPlan]:
 
 
 def manifold_verdicts(assembly: Assembly, kernel: Any) -> set[tuple[str, str]]:
-    """Colliding pairs from intersection volumes alone (every pair, mm³ against a tol layer)."""
+    """Colliding pairs: the shipped broad phase, then intersection volumes (mm³ against a
+    ``tolerance_mm`` layer) as the narrow phase."""
     colliding = set()
     parts = list(assembly.parts)
-    for i, first in enumerate(parts):
-        for second in parts[i + 1 :]:
-            volume = kernel.intersection_volume(first, second)
-            overlap = sorted(max(v, 0.0) for v in aabb_overlap(first, second))
-            layer = TOLERANCE_MM * overlap[1] * overlap[2]  # tol x the overlap's largest face
-            if volume > max(layer, TOLERANCE_MM**3):
-                colliding.add((first.name, second.name))
+    for i, j in collision_module.candidate_pairs(parts, TOLERANCE_MM):
+        first, second = parts[i], parts[j]
+        volume = kernel.intersection_volume(first, second)
+        overlap = sorted(max(v, 0.0) for v in aabb_overlap(first, second))
+        layer = TOLERANCE_MM * overlap[1] * overlap[2]  # tol x the overlap's largest face
+        if volume > max(layer, TOLERANCE_MM**3):
+            colliding.add((first.name, second.name))
     return colliding
 
 
@@ -244,10 +248,14 @@ def main() -> int:
         connectivity = None
 
     header = (
-        f"{'craft':<34} {'parts':>5} {'holed':>5} {'place':>7} {'collide':>8} {'contacts':>8} "
-        f"{'connect':>8} {'manifold':>9} {'ratio':>6}  verdicts (coal = manifold)"
+        f"{'craft':<34} {'parts':>5} {'holed':>5} {'pairs':>5} {'place':>7} {'collide':>8} "
+        f"{'contacts':>8} {'connect':>8} {'manifold':>9} {'ratio':>6}  verdicts (coal = manifold)"
     )
-    print(f"median ms over {args.repeat} runs (manifold way: fewer), tolerance {TOLERANCE_MM} mm")
+    print(
+        f"median ms over {args.repeat} runs, tolerance {TOLERANCE_MM} mm; pairs: past the broad "
+        f"phase (both ways); collide: broad phase + coal, manifold: broad phase + "
+        f"intersection volumes; ratio collide / manifold"
+    )
     print(header)
     disagreements = 0
     rows = []
@@ -267,9 +275,8 @@ def main() -> int:
             if connectivity is not None
             else float("nan")
         )
-        manifold_ms = median_ms(
-            lambda a=assembly: manifold_verdicts(a, kernel), max(3, args.repeat // 10)
-        )
+        manifold_ms = median_ms(lambda a=assembly: manifold_verdicts(a, kernel), args.repeat)
+        pairs = len(collision_module.candidate_pairs(list(assembly.parts), TOLERANCE_MM))
         holed = sum(1 for part in assembly.parts if _holed(part))
         agree = ours == theirs
         disagreements += not agree
@@ -277,8 +284,8 @@ def main() -> int:
             f"{len(ours)} colliding, agree" if agree else f"DISAGREE coal {ours} manifold {theirs}"
         )
         print(
-            f"{label:<34} {len(assembly):>5} {holed:>5} {place_ms:>7.3f} {collide_ms:>8.3f} "
-            f"{contacts_ms:>8.3f} {connect_ms:>8.3f} {manifold_ms:>9.2f} "
+            f"{label:<34} {len(assembly):>5} {holed:>5} {pairs:>5} {place_ms:>7.3f} "
+            f"{collide_ms:>8.3f} {contacts_ms:>8.3f} {connect_ms:>8.3f} {manifold_ms:>9.2f} "
             f"{collide_ms / manifold_ms:>6.3f}  {verdict}"
         )
         rows.append((label, len(assembly), holed > 0, collide_ms, contacts_ms))

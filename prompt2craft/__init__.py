@@ -72,6 +72,9 @@ _EXPORTS: dict[str, str] = {
     # evaluation
     "sweep": "prompt2craft.evaluation.sweep",
     "evaluate": "prompt2craft.evaluation.sweep",
+    "estimate_sweep": "prompt2craft.evaluation.estimate",
+    "estimate_evaluate": "prompt2craft.evaluation.estimate",
+    "SweepEstimate": "prompt2craft.evaluation.estimate",
     "SweepResult": "prompt2craft.evaluation.sweep",
     "report": "prompt2craft.evaluation.report",
     "Report": "prompt2craft.evaluation.report",
@@ -171,6 +174,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs: exactly the 
     from prompt2craft.errors import ConfigurationError, InternalError, LLMError, Prompt2CraftError
     from prompt2craft.evaluation.baseline import part_generators
     from prompt2craft.evaluation.dataset import load_dataset
+    from prompt2craft.evaluation.estimate import SweepEstimate, estimate_evaluate, estimate_sweep
     from prompt2craft.evaluation.metrics import shape_similarity
     from prompt2craft.evaluation.report import Report, report
     from prompt2craft.evaluation.sweep import SweepResult, evaluate, sweep

@@ -30,6 +30,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     options: dict[str, Any] = {}
     if args.samples is not None:  # else each pipeline keeps its own (the config's, or 1)
         options["samples"] = args.samples
+    if args.dry_run:
+        return _dry_run(args, options)
+    if args.latency is not None or args.output_tokens is not None:
+        error(args.command, "--latency and --output-tokens only apply to --dry-run")
+        return EXIT_USAGE
+    if args.out is None:
+        error(args.command, "--out RUN_DIR is required (but with --dry-run)")
+        return EXIT_USAGE
     result = evaluate(
         args.manifest,
         out=args.out,
@@ -71,6 +79,28 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             f"{result.trials} trials not run. Run again with a larger --max-cost to go on.",
         )
         return EXIT_BUDGET
+    return EXIT_OK
+
+
+def _dry_run(args: argparse.Namespace, options: dict[str, Any]) -> int:
+    """``evaluate --dry-run``: the sweep's estimate; no request, nothing written."""
+    from prompt2craft.evaluation.estimate import estimate_evaluate
+
+    if args.output_tokens is not None:
+        options["output_tokens"] = args.output_tokens
+    estimate = estimate_evaluate(
+        args.manifest,
+        config=args.config,
+        **backend_options(args),
+        strategies=args.strategy or (),
+        prompts=args.prompts or (),
+        draws=args.draws,
+        concurrency=args.concurrency,
+        limit=args.limit,
+        latency_s=args.latency,
+        **options,
+    )
+    print(estimate)
     return EXIT_OK
 
 

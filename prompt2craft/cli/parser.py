@@ -14,6 +14,7 @@ from prompt2craft.cli.output import (
     EXIT_USAGE,
     PROG,
 )
+from prompt2craft.pipeline.repair_defaults import DEFAULT_BUDGET_S, DEFAULT_MAX_CANDIDATES
 
 SCENE_HELP = "scene file (.toml or .json); the default scene if omitted"
 OUT_HELP = "write to FILE instead of stdout (an existing file is replaced, its folder must exist)"
@@ -136,12 +137,14 @@ def add_backend_flags(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         "backend",
         "Which LLM answers (default: the config's backend, else the offline template planner). "
-        "--llm and --backend exclude each other; --temperature alone changes the default one.",
+        "--llm and --backend exclude each other (but --backend litellm or openai_compatible "
+        "picks how --llm is called); --temperature alone changes the default one.",
     )
     group.add_argument(
         "--llm",
         metavar="MODEL",
-        help="litellm model string, e.g. openai/o4-mini-2025-04-16 (a bare name with --api-base)",
+        help="model, e.g. openai/o4-mini-2025-04-16: called through litellm, or with "
+        "--api-base and a bare or openai/ name through the light openai_compatible backend",
     )
     group.add_argument("--backend", metavar="NAME", help="registered backend (offline, replay…)")
     group.add_argument(
@@ -181,8 +184,8 @@ def add_backend_flags(parser: argparse.ArgumentParser) -> None:
         "--structured-output",
         dest="structured_output",
         choices=("auto", "off"),
-        help="send the plan's JSON Schema as response_format where litellm says the model "
-        "supports it (auto, the default) or never (off) (with --llm)",
+        help="send the plan's JSON Schema as response_format where the model supports it "
+        "(auto, the default: litellm's model table) or never (off) (with --llm)",
     )
 
 
@@ -417,8 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--out",
         metavar="RUN_DIR",
-        required=True,
-        help="run folder (an existing run log is resumed and appended to, never replaced)",
+        help="run folder (an existing run log is resumed and appended to, never replaced); "
+        "required but with --dry-run",
     )
     evaluate.add_argument("--config", metavar="FILE", help="pipeline config (TOML)")
     evaluate.add_argument(
@@ -467,6 +470,24 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    evaluate.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="make no request and write nothing: print the requests (at least and at most), "
+        "the expected wall time and the estimated cost of the sweep",
+    )
+    evaluate.add_argument(
+        "--latency",
+        type=lambda value: _finite(value, "seconds", zero=True),
+        metavar="S",
+        help="--dry-run: seconds assumed per request (default 20 for a model, 0 offline)",
+    )
+    evaluate.add_argument(
+        "--output-tokens",
+        type=seed,
+        metavar="N",
+        help="--dry-run: tokens assumed per answer (default 1500)",
+    )
     add_backend_flags(evaluate)
     evaluate.set_defaults(handler="cmd_evaluate")
 
@@ -569,14 +590,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mend.add_argument("file", metavar="PLAN_OR_RESPONSE_FILE", help="plan JSON or LLM answer")
     mend.add_argument("--function", metavar="TEST", help="physics function test (default: none)")
-    mend.add_argument("--budget", type=float, default=2.0, help="search time budget, s (2)")
+    mend.add_argument(
+        "--budget",
+        type=float,
+        default=DEFAULT_BUDGET_S,
+        help=f"wall-clock safety cap of the search, s ({DEFAULT_BUDGET_S:g}); reported when it "
+        "ends a search, whose result then depends on the machine",
+    )
     mend.add_argument("--max-edits", type=positive, default=2, help="edits combined (2)")
     mend.add_argument(
         "--max-candidates",
         type=positive,
+        default=DEFAULT_MAX_CANDIDATES,
         metavar="N",
-        help="the most candidates judged, >= 1 (default: no limit, only --budget); with a "
-        "--budget never reached, the search does not depend on the machine's speed",
+        help=f"the most candidates judged, >= 1 ({DEFAULT_MAX_CANDIDATES}): the bound that "
+        "makes the search the same on every machine",
     )
     mend.add_argument("--seed", type=seed, default=0, help="seed of the function test (>= 0)")
     mend.add_argument("--scene", metavar="FILE", help=SCENE_HELP)

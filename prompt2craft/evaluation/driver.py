@@ -683,7 +683,9 @@ class Driver:
                 self.tally.stopped = "budget"
                 self.tally.stop_reason = (
                     f"{total.unknown} answer(s) came without a known cost (no price for the "
-                    f"model), so a budget of ${budget:g} cannot be kept; no new request was made"
+                    f"model; the openai_compatible backend knows no prices: --backend litellm "
+                    f"does, for the models it prices), so a budget of ${budget:g} cannot be "
+                    f"kept; no new request was made"
                 )
             elif total.usd >= budget or total.usd + mean * (self.pending + 1) > budget:
                 self.tally.stopped = "budget"

@@ -64,6 +64,7 @@ __all__ = [
     "PAPER_STRATEGIES",
     "SweepResult",
     "evaluate",
+    "evaluation_pipelines",
     "pipeline_name",
     "strategy_name",
     "sweep",
@@ -357,14 +358,10 @@ def evaluate(
     set other than ``"default"`` naming its pipelines ``resample@paper``); the backend options mean
     what they mean for ``generate`` (``llm.spec.backend_spec``); ``draws`` (independent draws
     per image) and ``options`` go to ``sweep``; ``samples`` sets every pipeline's best of N
-    (None: the config's, or 1)."""
-    from prompt2craft.llm.spec import backend_spec
-    from prompt2craft.pipeline.pipeline import Pipeline
-
-    if config is not None and llm is not None:
-        raise ConfigurationError("give either --config FILE or --llm MODEL, not both")
-    base = Pipeline.from_config(config) if config is not None else Pipeline()
-    spec = backend_spec(
+    (None: the config's, or 1). ``prompt2craft.evaluation.estimate.estimate_evaluate`` takes
+    the same arguments and says what this would request, take and cost (``--dry-run``)."""
+    pipes = evaluation_pipelines(
+        config=config,
         llm=llm,
         backend=backend,
         responses=responses,
@@ -375,13 +372,35 @@ def evaluate(
         timeout_s=timeout_s,
         deadline_s=deadline_s,
         structured_output=structured_output,
-        configured=base.to_config()["backend"],
+        strategies=strategies,
+        prompts=prompts,
+        samples=samples,
     )
+    return sweep(pipes, dataset, out=out, draws=draws, **options)
+
+
+def evaluation_pipelines(
+    *,
+    config: str | os.PathLike[str] | None = None,
+    strategies: Sequence[str] = (),
+    prompts: Sequence[str] = (),
+    samples: int | None = None,
+    **backend_options: Any,
+) -> list[Pipeline]:
+    """The pipelines of ``evaluate``: the config's (or the default) pipeline with the backend
+    options (``llm``, ``backend``, ``responses``, ...: ``llm.spec.backend_spec``), one per prompt
+    set and strategy (default: the paper's four), ``samples`` each (None: the config's)."""
+    from prompt2craft.llm.spec import backend_spec
+    from prompt2craft.pipeline.pipeline import Pipeline
+
+    if config is not None and backend_options.get("llm") is not None:
+        raise ConfigurationError("give either --config FILE or --llm MODEL, not both")
+    base = Pipeline.from_config(config) if config is not None else Pipeline()
+    spec = backend_spec(**backend_options, configured=base.to_config()["backend"])
     if spec is not None:
         base = base.replace(backend=spec)
     if samples is not None:
         base = base.replace(samples=samples)
     names = list(strategies) or list(PAPER_STRATEGIES)
     bases = [base.replace(prompts=chosen) for chosen in dict.fromkeys(prompts)] or [base]
-    pipes = [one.replace(strategy=name) for one in bases for name in names]
-    return sweep(pipes, dataset, out=out, draws=draws, **options)
+    return [one.replace(strategy=name) for one in bases for name in names]

@@ -15,6 +15,12 @@ The craft stays what it is: a part is never deleted when that leaves fewer parts
 the category requires (``Category.required``: a table keeps its four legs, a chair its backrest),
 and a candidate that passes with a deletion is kept only as a fallback while the search goes on
 for one that keeps every part; a deletion that remains is reported (``RepairResult.deleted_parts``).
+
+The search is bounded by a count of candidates judged (``max_candidates``, default
+``DEFAULT_MAX_CANDIDATES``), so its result depends on the options only, never on the machine's
+speed or load; the wall-clock ``budget_s`` (default ``DEFAULT_BUDGET_S``) is only a safety cap,
+and when it fires the result says so (``RepairResult.stopped == "budget_s"``, also in a sweep's
+run log): that result may differ on another machine.
 """
 
 from __future__ import annotations
@@ -53,11 +59,15 @@ from prompt2craft.model.edits import (
 )
 from prompt2craft.model.plan import CraftPlan
 from prompt2craft.model.verdict import Verdict
+from prompt2craft.pipeline.repair_defaults import DEFAULT_BUDGET_S, DEFAULT_MAX_CANDIDATES
 from prompt2craft.stages.judge import Judge
 
 Parts = PlanParts
 SIBLINGS = "as its siblings"
 Path = tuple[PlanEdit, ...]
+
+STOPPED = ("max_candidates", "budget_s")
+"""``RepairResult.stopped``: the bound that ended a search before its neighbourhood was done."""
 
 
 class RepairResult(BaseModel):
@@ -65,13 +75,19 @@ class RepairResult(BaseModel):
 
     Attributes:
         ok: True when the returned plan passes every stage.
-        outcome: ``"passed already"``, ``"repaired"``, ``"no repair within budget"`` or
-            ``"nothing to repair"`` (the answer holds no plan: format failures are re-prompted,
-            not repaired).
+        outcome: ``"passed already"``, ``"repaired"``, ``"no repair within budget"`` (none
+            found: ``stopped`` says whether a bound ended the search or every candidate within
+            ``max_edits`` was judged) or ``"nothing to repair"`` (the answer holds no plan:
+            format failures are re-prompted, not repaired).
         plan: The repaired plan (or the original when it passed already); None otherwise.
         edits: The edits, in words, in the order applied.
         candidates: Candidate plans judged.
         elapsed_s: Wall time of the search (s).
+        stopped: What ended the search before its whole neighbourhood was judged:
+            ``"max_candidates"`` (the count: the same on every machine), ``"budget_s"`` (the
+            wall-clock safety cap fired: this result depends on the machine's speed and load),
+            or None (a repair was found, or every candidate was judged). A repair found before
+            either bound is None.
         verdict: The verdict of ``plan`` (or of the original answer when nothing was found).
         partial: When nothing was found: the fewest edits of the candidate that got furthest
             past the original's failed stage (empty when no candidate got further); a feedback
@@ -97,6 +113,7 @@ class RepairResult(BaseModel):
     edits: tuple[str, ...] = ()
     candidates: int = 0
     elapsed_s: float = 0.0
+    stopped: str | None = None
     verdict: Verdict
     partial: tuple[str, ...] = ()
     partial_failed_stage: str | None = None
@@ -105,18 +122,34 @@ class RepairResult(BaseModel):
     required_parts: dict[str, int] = {}
     required_from: str | None = None
 
+    @property
+    def timed_out(self) -> bool:
+        """True when the wall-clock safety cap ended the search (``stopped == "budget_s"``)."""
+        return self.stopped == "budget_s"
+
     def summary(self) -> str:
-        """One line: the outcome, the edit kinds (counted) and the deleted parts."""
+        """One line: the outcome, the edit kinds (counted), the deleted parts, and the
+        wall-clock cap when it fired."""
         kinds = ", ".join(f"{kind} x{n}" for kind, n in Counter(self.edit_kinds).items())
         text = f"{self.outcome}" + (f" by {kinds}" if kinds else "")
         if self.deleted_parts:
             text += f"; deleted (not required): {', '.join(self.deleted_parts)}"
+        if self.timed_out:
+            text += "; stopped by the wall-clock cap (budget_s)"
         return text
 
     def __str__(self) -> str:
         head = f"{self.outcome}: {len(self.edits)} edit(s), {self.candidates} candidate(s) judged"
         lines = [f"{head} in {self.elapsed_s:.2f} s"]
         lines += [f"  - {edit}" for edit in self.edits]
+        if self.timed_out:
+            lines.append(
+                f"  stopped by the wall-clock safety cap (budget_s) after {self.candidates} "
+                f"candidate(s): this result depends on the machine's speed; raise budget_s or "
+                f"lower max_candidates for one that does not"
+            )
+        elif self.stopped == "max_candidates":
+            lines.append(f"  stopped at max_candidates ({self.candidates} judged)")
         if self.deleted_parts:
             lines.append(
                 f"  deleted {', '.join(self.deleted_parts)} (not required; no candidate that "
@@ -139,9 +172,9 @@ def repair(
     function_test: Any = None,
     scene: Any = None,
     validators: Any = None,
-    budget_s: float = 2.0,
+    budget_s: float | None = DEFAULT_BUDGET_S,
     max_edits: int = 2,
-    max_candidates: int | None = None,
+    max_candidates: int | None = DEFAULT_MAX_CANDIDATES,
     seed: int = 0,
     judge: Judge | None = None,
     required_parts: Mapping[str, int] | None = None,
@@ -151,11 +184,13 @@ def repair(
     Args:
         answer: A raw answer, parsed JSON or a ``CraftPlan`` (as ``judge`` takes).
         category, function, function_test, scene, validators: As for ``judge``.
-        budget_s: Wall-time budget of the search (s); the result says when it ran out.
+        budget_s: The wall-clock safety cap of the search (s; None: none). Not the bound a
+            search is meant to meet (``max_candidates`` is): when it fires, the result says so
+            (``stopped == "budget_s"``) and may differ on another machine or under load.
         max_edits: The most edits combined in one candidate.
-        max_candidates: The most candidates judged (None: no limit). With a budget that is
-            never reached, this makes a search independent of the machine's speed (sweeps
-            that must give the same tables when resumed on another machine).
+        max_candidates: The most candidates judged (None: no count; the neighbourhood within
+            ``max_edits`` is finite). The bound that makes a result independent of the
+            machine's speed: same options, same candidates in the same order, same result.
         seed: The physics tests' seed.
         judge: An already built ``Judge`` (a pipeline's) instead of the arguments above; a
             ``category`` given with it still sets the required parts, else the judge's own
@@ -175,14 +210,16 @@ def repair(
     that keeps every part passes).
 
     Raises:
-        ConfigurationError: a bad budget, ``max_edits`` or ``max_candidates``.
+        ConfigurationError: a bad ``budget_s``, ``max_edits`` or ``max_candidates``.
         InternalError: judging the original or a candidate failed inside prompt2craft (kernel,
             coal, decomposition, MuJoCo): the search ends by raising it, since a candidate that
             could not be judged is neither a pass nor a failure.
     """
-    if not isinstance(budget_s, int | float) or not 0 < budget_s < float("inf"):
+    number = isinstance(budget_s, int | float) and not isinstance(budget_s, bool)
+    if budget_s is not None and (not number or not 0 < budget_s < float("inf")):
         raise ConfigurationError(
-            f"repair budget_s must be a number of seconds > 0, got {budget_s!r}"
+            f"repair budget_s must be a number of seconds > 0 (the wall-clock safety cap) or "
+            f"None, got {budget_s!r}"
         )
     if isinstance(max_edits, bool) or not isinstance(max_edits, int) or max_edits < 1:
         raise ConfigurationError(f"repair max_edits must be a whole number >= 1, got {max_edits!r}")
@@ -263,7 +300,7 @@ def repair(
         # the furthest first; on a tie, the fewer deletions (stable otherwise)
         following.sort(key=lambda item: (_score(item[2]), -_deletions(item[1])), reverse=True)
         frontier = following[:8]
-    return search.result()
+    return search.result()  # every candidate within max_edits was judged: stopped is None
 
 
 def _required(
@@ -358,7 +395,7 @@ class _Search:
 
     original: Verdict
     start: float
-    budget_s: float
+    budget_s: float | None
     max_candidates: int | None
     required: dict[str, int] = dataclasses.field(default_factory=dict)
     required_from: str | None = None
@@ -369,15 +406,25 @@ class _Search:
     """The first passing candidate that deletes a part, kept while the search goes on for one
     that keeps every part."""
     winner: tuple[Verdict, Path] | None = None
+    stopped: str | None = None
+    """The bound that ended the search (``RepairResult.stopped``)."""
 
     def exhausted(self, kind: str) -> bool:
-        """True when the next judging of ``kind`` (``cheap`` or ``physics``) would not end
-        within the budget, if it takes as long as the longest so far."""
+        """True when no new candidate may be judged (``max_candidates`` reached; those already
+        judged still get their physics run) or the next judging of ``kind`` (``cheap`` or
+        ``physics``) would end past the wall-clock cap, if it took as long as the longest of
+        its kind so far. Records which bound fired."""
         limit = self.max_candidates
         if kind == "cheap" and limit is not None and self.judged >= limit:
-            return True  # no new candidate; those already judged may still get physics
+            self.stopped = "max_candidates"
+            return True
+        if self.budget_s is None:
+            return False
         expected = self.longest.get(kind, 0.0)
-        return time.perf_counter() - self.start + expected > self.budget_s
+        if time.perf_counter() - self.start + expected > self.budget_s:
+            self.stopped = "budget_s"
+            return True
+        return False
 
     def took(self, kind: str, began: float) -> None:
         self.longest[kind] = max(self.longest.get(kind, 0.0), time.perf_counter() - began)
@@ -405,6 +452,7 @@ class _Search:
         found = self.winner or self.fallback
         common: dict[str, Any] = {
             "candidates": self.judged,
+            "stopped": None if self.winner is not None else self.stopped,
             "elapsed_s": time.perf_counter() - self.start,
             "required_parts": self.required,
             "required_from": self.required_from,

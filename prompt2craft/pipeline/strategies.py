@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from prompt2craft.errors import ConfigurationError, RegistryError
+from prompt2craft.pipeline.repair_defaults import DEFAULT_BUDGET_S, DEFAULT_MAX_CANDIDATES
 from prompt2craft.registry import Component, Registry
 
 if TYPE_CHECKING:
@@ -73,28 +74,33 @@ class RepairOptions:
     """The options of the repair search a strategy runs on each failed attempt (``repair``).
 
     The bounds are those of ``prompt2craft.pipeline.repair.repair``, checked when the options
-    (so the strategy) are made, never mid-run.
+    (so the strategy) are made, never mid-run. A search is bounded by ``max_candidates`` (the
+    same result on any machine); ``budget_s`` is only its wall-clock safety cap, reported when
+    it fires (``RepairResult.stopped``, in a sweep's ``repair`` records too).
 
     Attributes:
-        budget_s: Wall-time budget of each search (s): a number > 0, finite.
+        budget_s: Wall-clock safety cap of each search (s): a number > 0, finite (default
+            ``DEFAULT_BUDGET_S``, 120).
         max_edits: The most edits combined in one candidate: a whole number >= 1.
-        max_candidates: The most candidates one search judges: a whole number >= 1, or None
-            (only the budget bounds a search).
+        max_candidates: The most candidates one search judges: a whole number >= 1 (default
+            ``DEFAULT_MAX_CANDIDATES``, 300), or None (no count: only ``max_edits`` and the
+            cap bound a search).
 
     Raises:
         ConfigurationError: a value out of these bounds (the message says what is allowed).
     """
 
-    budget_s: float = 2.0
+    budget_s: float = DEFAULT_BUDGET_S
     max_edits: int = 2
-    max_candidates: int | None = None
+    max_candidates: int | None = DEFAULT_MAX_CANDIDATES
 
     def __post_init__(self) -> None:
         budget = self.budget_s
         number = isinstance(budget, int | float) and not isinstance(budget, bool)
         if not number or not 0 < budget < float("inf"):
             raise ConfigurationError(
-                f"repair budget_s must be a number of seconds > 0 (finite), got {budget!r}"
+                f"repair budget_s must be a number of seconds > 0 (finite; the wall-clock "
+                f"safety cap), got {budget!r}"
             )
         if _whole(self.max_edits) is None or self.max_edits < 1:
             raise ConfigurationError(
@@ -241,7 +247,7 @@ class RepairFirst(Strategy):
     After each failed attempt the pipeline runs ``repair`` on it (a search over small edits
     guided by the failures, with the stages as the judge); a repaired craft is recorded as an
     attempt of its own (``source == "repair"``, with its ``edits``) and ends the chain. When no
-    repair is found within ``budget_s``, the ``then`` strategy decides the next prompt, so
+    repair is found (within ``max_candidates``), the ``then`` strategy decides the next prompt, so
     ``repair`` composes with every other strategy (``then="resample"``, ``"feedback"``, …;
     the string ``"repair+feedback"`` names the same). When that prompt carries feedback and
     the search came closer (edits that got the plan past its failed stage), the edits are
@@ -249,11 +255,11 @@ class RepairFirst(Strategy):
 
     Args:
         then: The strategy used when repair finds nothing (name, spec or object).
-        budget_s: Time budget of each repair search (s).
+        budget_s: Wall-clock safety cap of each repair search (s); when it fires the search's
+            result says so (``RepairResult.stopped``) and the run log keeps it.
         max_edits: The most edits combined in one repair.
-        max_candidates: The most candidates one search judges (None: only the budget limits
-            it); set it, with a budget that is never reached, for searches that do not depend
-            on the machine's speed.
+        max_candidates: The most candidates one search judges (the bound that makes a search
+            independent of the machine's speed; None: no count).
         hints: Add the closest repair's edits to a feedback re-prompt.
     """
 
@@ -261,9 +267,9 @@ class RepairFirst(Strategy):
         self,
         *,
         then: Any = "resample",
-        budget_s: float = 2.0,
+        budget_s: float = DEFAULT_BUDGET_S,
         max_edits: int = 2,
-        max_candidates: int | None = None,
+        max_candidates: int | None = DEFAULT_MAX_CANDIDATES,
         hints: bool = True,
     ) -> None:
         self.then = build_strategy(then)
@@ -289,8 +295,7 @@ class RepairFirst(Strategy):
 
         spec: dict[str, Any] = {"type": "repair.v1", "then": to_config(self.then)}
         spec.update(budget_s=self.budget_s, max_edits=self.max_edits, hints=self.hints)
-        if self.max_candidates is not None:
-            spec["max_candidates"] = self.max_candidates
+        spec["max_candidates"] = self.max_candidates  # None (no count) is left out of TOML
         return spec
 
     def repair(self) -> RepairOptions:

@@ -14,6 +14,7 @@ from plans import COUNTED, Script, broken_format, colliding, stuck, template
 import prompt2craft as p2c
 from prompt2craft.cli import main
 from prompt2craft.errors import ConfigurationError
+from prompt2craft.pipeline.repair_defaults import DEFAULT_BUDGET_S, DEFAULT_MAX_CANDIDATES
 from prompt2craft.stages.judge import Judge
 
 COUNTED_CLI = ["--budget", "3600", "--max-candidates", "300"]
@@ -109,6 +110,44 @@ def test_the_search_stops_at_its_wall_clock_budget(
     assert short.elapsed_s == pytest.approx(clock.now - clock.first)
 
 
+def test_the_wall_clock_cap_fires_visibly(monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = FakeClock(monkeypatch)
+    capped = p2c.repair(stuck(), category="bus", budget_s=1.0)  # the default count: 300
+    assert capped.stopped == "budget_s" and capped.timed_out and not capped.ok
+    assert "wall-clock safety cap" in str(capped) and "wall-clock cap" in capped.summary()
+    assert json.loads(capped.model_dump_json())["stopped"] == "budget_s"  # the run log's record
+    assert len(clock.judgings) > 1
+
+
+class SlowClock(FakeClock):
+    """A machine 250 times slower than the fake clock's: 25 s a judging."""
+
+    JUDGING_S = 25.0
+
+
+@pytest.mark.parametrize("clock", [None, FakeClock, SlowClock])
+def test_the_default_search_does_not_depend_on_the_machine_speed(
+    monkeypatch: pytest.MonkeyPatch, clock: type[FakeClock] | None
+) -> None:
+    """The default bound is a count of candidates: the same repair on a fast machine (the real
+    clock), a slow one (100 ms a judging) and one 250 times slower still, with no cap."""
+    reference = p2c.repair(stuck(), category="bus")  # the real clock, default options
+    if clock is not None:
+        clock(monkeypatch)
+    budget = None if clock is SlowClock else DEFAULT_BUDGET_S
+    result = p2c.repair(stuck(), category="bus", budget_s=budget)
+    assert result.ok and result.stopped is None and result.candidates == 41
+    assert result.edits == reference.edits and len(result.edits) == 2
+    bounded = p2c.repair(stuck(), category="bus", budget_s=budget, max_candidates=4)
+    assert bounded.stopped == "max_candidates" and bounded.candidates == 4 and not bounded.ok
+
+
+def test_a_search_that_judged_its_whole_neighbourhood_was_not_stopped() -> None:
+    result = p2c.repair(wheel_on_wheel_and_glued_axles(), category="bus", max_edits=1)
+    assert not result.ok and result.stopped is None  # every one-edit candidate judged
+    assert 0 < result.candidates < DEFAULT_MAX_CANDIDATES
+
+
 def test_answers_without_a_plan_and_bad_options() -> None:
     assert p2c.repair(broken_format(), function="hit", **COUNTED).outcome == "nothing to repair"
     with pytest.raises(ConfigurationError, match="budget_s must be"):
@@ -159,9 +198,10 @@ def test_the_repair_strategy_repairs_before_re_prompting() -> None:
     assert spec == {
         "type": "repair.v1",
         "then": {"type": "resample.v1"},
-        "budget_s": 2.0,
+        "budget_s": 120.0,
         "max_edits": 2,
         "hints": True,
+        "max_candidates": 300,
     }
     assert p2c.to_config(p2c.strategies.build(spec)) == spec
 
