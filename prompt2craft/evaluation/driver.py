@@ -18,7 +18,7 @@ import functools
 import hashlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,7 +38,7 @@ from prompt2craft.pipeline.chain import Chain, make_attempt
 from prompt2craft.pipeline.strategies import RepairOptions, repair_step
 
 if TYPE_CHECKING:
-    from prompt2craft.model.exchange import LLMRequest
+    from prompt2craft.model.exchange import LLMRequest, LLMResponse
     from prompt2craft.model.verdict import Verdict
     from prompt2craft.pipeline.pipeline import Pipeline
     from prompt2craft.pipeline.repair import RepairResult
@@ -296,7 +296,7 @@ class Driver:
                 for task in tasks:
                     task.cancel()
                 await asyncio.gather(*tasks, return_exceptions=True)
-                # requests no chain waits for any more (cancelled): none of them logs a record
+                # requests no chain waits for any more: those already sent log their answer
                 await asyncio.gather(*self.orphans, return_exceptions=True)
         finally:
             if bar is not None:
@@ -562,8 +562,10 @@ class Driver:
         """The record of ``key``: from the log, from the task already making it, or made now.
 
         A task that no chain waits for any more (every one was cancelled: another chain of
-        the trial won) is cancelled, as ``Pipeline.run`` drops a request in flight; it logs
-        nothing, and a later chain asking for the key makes it again.
+        the trial won) is cancelled, as ``Pipeline.run`` drops a request in flight: before its
+        request is sent it logs nothing (a later chain asking for the key makes it again);
+        once sent, the request finishes and its answer is logged and counted, unjudged (paid
+        for: a later chain asking for the key judges it, a resumed sweep too).
         """
         record = done.get(key)
         if record is not None:
@@ -618,7 +620,12 @@ class Driver:
                     self._afford()
                     self.pending += 1
                     try:
-                        response = await self.named[trial.name].acomplete(request)
+                        response = await _paid(self.named[trial.name].acomplete(request))
+                    except _Dropped as dropped:  # sent, then no chain wanted it: paid, so kept
+                        response = dropped.response
+                        cancelled = True
+                    else:
+                        cancelled = False
                     finally:
                         self.pending -= 1
             except LLMError as error:
@@ -646,6 +653,8 @@ class Driver:
             self.spend.add(answer["response"])
             self.session_spend.add(answer["response"])
             self._postfix()
+            if cancelled:  # logged and counted; judged when a chain asks for it again
+                raise asyncio.CancelledError
         record["response"] = redact_data(response.model_dump(mode="json"), answers=("text",))
         verdict = trial.judge.llm_failure(response)
         if verdict is not None:
@@ -766,3 +775,27 @@ def _searched(record: dict[str, Any], original: Verdict) -> RepairResult:
     return RepairResult.model_validate(
         {**found, "verdict": verdict, "plan": verdict.plan if found["ok"] else None}
     )
+
+
+class _Dropped(Exception):
+    """A request that was sent and then cancelled (no chain waits for it any more): its
+    ``response``, which the provider answered and bills, so the sweep still logs it."""
+
+    def __init__(self, response: LLMResponse) -> None:
+        super().__init__("a dropped request's answer")
+        self.response = response
+
+
+async def _paid(call: Awaitable[LLMResponse]) -> LLMResponse:
+    """``await call``, except that a cancellation once the request is sent lets it finish:
+    the answer is paid for whether or not a chain still wants it, so it is kept
+    (``_Dropped``) rather than thrown away (the sweep waits for these at its end)."""
+    task = asyncio.ensure_future(call)
+    try:
+        return await asyncio.shield(task)
+    except asyncio.CancelledError:
+        try:
+            response = await task
+        except Exception:  # the call failed after all: nothing was answered, nothing kept
+            raise asyncio.CancelledError from None
+        raise _Dropped(response) from None

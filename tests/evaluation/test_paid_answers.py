@@ -253,3 +253,56 @@ def test_the_report_ignores_answer_records(tmp_path: Path, kind: str) -> None:
     bare.mkdir()
     (bare / "run.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     assert report(bare).table1.equals(with_answers)
+
+
+class _Slow:
+    """Chain 1 answers the template at once; the other chains' requests are sent, then answer
+    only once the trial is over (its record is in the run log: chain 1 won, the others were
+    cancelled), so they are in flight when their chains are dropped."""
+
+    log: Path = Path()
+    sent: list[int] = []  # noqa: RUF012 - shared by the test and the backend
+
+    def __init__(self, **_: object) -> None:
+        pass
+
+    async def acomplete(self, request: p2c.LLMRequest) -> p2c.LLMResponse:
+        import asyncio
+
+        type(self).sent.append(request.sample)
+        if request.sample != 1:
+            deadline = time.monotonic() + GUARD_S
+            while time.monotonic() < deadline and '"type":"trial"' not in _text(type(self).log):
+                await asyncio.sleep(0.005)
+            return p2c.LLMResponse(text="[]", cost_usd=0.25)
+        return p2c.LLMResponse(text=p2c.get_category("hammer").template_json(), cost_usd=0.25)
+
+    def complete(self, request: p2c.LLMRequest) -> p2c.LLMResponse:
+        raise NotImplementedError
+
+
+def test_an_answer_sent_for_a_chain_that_lost_is_kept_and_counted(tmp_path: Path) -> None:
+    """select="first": once a chain wins the others are cancelled; a request already sent is
+    paid for, so its answer is still logged and counted (requests, spend), never dropped."""
+    p2c.llm_backends.register("test_paid.slow.v1", _Slow)
+    _Slow.sent.clear()
+    run = tmp_path / "run"
+    _Slow.log = run / "run.jsonl"
+    try:
+        pipe = p2c.Pipeline({"type": "test_paid.slow"}, strategy="none", samples=3,
+                            select="first", concurrency=3)  # fmt: skip
+        done = p2c.sweep(pipe, make_manifest(tmp_path, categories=("hammer",)), out=run,
+                         executor="thread")  # fmt: skip
+    finally:
+        p2c.llm_backends.unregister("test_paid.slow.v1")
+    assert done.ok == 1 and sorted(_Slow.sent) == [0, 1, 2]
+    answers = [r for r in read_records(run) if r["type"] == "answer"]
+    assert sorted(r["key"].split(":")[2] for r in answers) == ["0", "1", "2"]
+    assert done.requested == 3 and done.spent_usd == pytest.approx(0.75)
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text("utf-8")
+    except FileNotFoundError:
+        return ""
