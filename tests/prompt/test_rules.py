@@ -67,6 +67,16 @@ def codes_in(*paths: Path) -> set[str]:
     return {code for path in paths for code in CODE.findall(path.read_text("utf-8"))}
 
 
+def helper_modules(module: Path) -> list[Path]:
+    """The modules of the functions package that ``module`` imports and that register no test
+    (shared code such as ``rolling_common``): their codes are the importer's."""
+    found = re.findall(
+        r"from prompt2craft\.stages\.physics\.functions\.(\w+) import", module.read_text()
+    )
+    paths = [module.parent / f"{name}.py" for name in found if name != "base"]
+    return [path for path in paths if "function_tests.register(" not in path.read_text()]
+
+
 def covered(rules: tuple[Rule, ...]) -> set[str]:
     return {code for rule in rules for code in rule.codes}
 
@@ -82,6 +92,7 @@ def test_every_test_code_has_a_rule() -> None:
             for cls in test_class.__mro__
             if isinstance(cls, type) and issubclass(cls, FunctionTest) and cls is not FunctionTest
         ]
+        modules += [helper for module in modules for helper in helper_modules(module)]
         emitted = codes_in(*modules) - SHARED  # a test may rename a shared failure
         rules = test_class().rules()
         assert emitted, name

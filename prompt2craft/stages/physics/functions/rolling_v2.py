@@ -20,6 +20,7 @@ from prompt2craft.stages.physics.functions.base import (
     Outcome,
     function_tests,
 )
+from prompt2craft.stages.physics.functions.rolling_common import rolling_rules, turning_failure
 from prompt2craft.stages.physics.simulation import Simulation
 
 
@@ -82,10 +83,6 @@ class RollingPathTest(FunctionTest):
     def rules(self, *, scale: float = 10.0) -> tuple[Rule, ...]:
         """The pushed part, the wheels on the ground, the rotations, the distance and the
         straight path, with this test's options."""
-        # Not at the top: rolling.py registers rolling.v1, which loads the built-ins (v3
-        # imports this module).
-        from prompt2craft.stages.physics.functions.rolling import rolling_rules
-
         push, rotation, distance = rolling_rules(self, scale)
         return (
             push,
@@ -192,35 +189,9 @@ class RollingPathTest(FunctionTest):
                 ),
                 measurements=measurements,
             )
-        slow = [name for name, value in turns.items() if value < self.min_turns]
-        if slow:
-            listed = ", ".join(f"'{name}' {turns[name]:.2f}" for name in slow)
-            return Outcome(
-                ok=False,
-                code="physics.rolling.not_enough_rotation",
-                message=(
-                    f"Pushed forward, the function parts did not turn enough: {listed} "
-                    f"rotation(s), at least {self.min_turns:g} needed (the craft moved "
-                    f"{forward:.2f} m). Wheels must touch the ground and turn freely: put them on "
-                    f"axles that turn in holes (NON_FIXED), or let them turn on a fixed axle, and "
-                    f"keep them clear of the body."
-                ),
-                measurements=measurements,
-            )
-        if forward < self.min_distance_m:
-            return Outcome(
-                ok=False,
-                code="physics.rolling.not_enough_distance",
-                message=(
-                    f"Pushed forward at '{self.pushed}' with {self.force:.0f} N, the craft "
-                    f"travelled only {forward:.2f} m (at least {self.min_distance_m:g} m "
-                    f"needed) while its wheels {', '.join(repr(n) for n in turns)} turned: "
-                    f"something drags on the ground or blocks the wheels. Keep every part but "
-                    f"the wheels clear of the ground and let the wheels turn freely on their "
-                    f"axles."
-                ),
-                measurements=measurements,
-            )
+        failed = turning_failure(self, turns, forward, measurements)
+        if failed is not None:
+            return failed
         if self.max_offset > self.max_veer * forward or self.max_heading > self.max_heading_deg:
             return Outcome(
                 ok=False,
