@@ -276,10 +276,10 @@ def _swerve() -> FunctionTest:
 
 
 def _unstable() -> tuple[list[Failure], list[str]]:
-    """A divergence is not laid at any part's door: the message names none (it says what to
-    check instead)."""
+    """A divergence names the part moving fastest when it is caught (here the kicked top) and
+    what to check around it."""
     failures, _, category = function_failures(template_parts("table"), _Kick())
-    return failures, [], category
+    return failures, ["Tabletop_1"], category
 
 
 def _skid_cart() -> Assembly:

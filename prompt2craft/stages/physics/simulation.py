@@ -376,18 +376,36 @@ class Simulation:
                 if math.isfinite(speed)
                 else "non-finite positions"
             )
+            part = self._fastest_part()
+            fastest = f"; fastest: '{part}'" if part is not None else ""
+            suspects = (
+                f"'{part}' and the parts inserted into or pressed against it"
+                if part is not None
+                else "parts inserted or pressed together"
+            )
             raise _Stop(
                 Failure(
                     code="physics.unstable",
                     message=(
-                        f"The simulation became unstable at t = {self.time_s:.3f} s ({reason}): "
-                        f"the craft could not be judged. This usually means parts were placed "
-                        f"interpenetrating or jammed; check the sizes and clearances of parts "
-                        f"that are inserted or pressed together."
+                        f"The simulation became unstable at t = {self.time_s:.3f} s ({reason}"
+                        f"{fastest}): the craft could not be judged. This usually means parts "
+                        f"were placed interpenetrating or jammed; check the sizes and clearances "
+                        f"of {suspects}."
                     ),
-                    details={"time_s": self.time_s, "reason": reason},
+                    location=f"part '{part}'" if part is not None else None,
+                    details={"time_s": self.time_s, "reason": reason, "part": part},
                 )
             )
+
+    def _fastest_part(self) -> str | None:
+        """The part whose body moves fastest now (one with a non-finite position or speed
+        first): where a divergence shows, named in ``physics.unstable``."""
+        if not self._part_names:
+            return None
+        bodies = [self.body_id(part) for part in self._part_names]
+        speeds = np.linalg.norm(self.data.cvel[bodies, 3:], axis=1)
+        finite = np.isfinite(self.data.xpos[bodies]).all(axis=1) & np.isfinite(speeds)
+        return self._part_names[int(np.argmax(np.where(finite, speeds, np.inf)))]
 
     def _check_ground(self) -> None:
         ncon = self.data.ncon
