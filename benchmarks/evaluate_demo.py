@@ -38,8 +38,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         report = ["prompt2craft", "report", "run-demo"]
+        # the same sweep without repair+resample (another run folder): what the repair
+        # searches cost, measured in the same run
+        no_repair = [*EVALUATE[:4], "run-no-repair", *EVALUATE[5:-2]]
         for label, command in (
             ("evaluate (4 strategies x 8 images x 4 draws)", EVALUATE),
+            ("evaluate, the same without repair+resample", no_repair),
             ("report --no-renders", [*report, "--no-renders"]),
             ("report (renders, first time)", report),
             ("report (renders cached)", report),
