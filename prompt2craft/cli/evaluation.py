@@ -27,9 +27,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """``prompt2craft evaluate``: every strategy over every image, logged to a run folder."""
     from prompt2craft.evaluation.sweep import evaluate
 
-    options: dict[str, Any] = {}
-    if args.samples is not None:  # else each pipeline keeps its own (the config's, or 1)
-        options["samples"] = args.samples
+    options = _sweep_options(args)
     if args.dry_run:
         return _dry_run(args, options)
     if args.latency is not None or args.output_tokens is not None:
@@ -41,16 +39,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     result = evaluate(
         args.manifest,
         out=args.out,
-        config=args.config,
-        **backend_options(args),
-        strategies=args.strategy or (),
-        prompts=args.prompts or (),
-        draws=args.draws,
         seed=args.seed,
-        concurrency=args.concurrency,
         executor=args.executor,
         progress=False if args.quiet else None,
-        limit=args.limit,
         max_cost=args.max_cost,
         **options,
     )
@@ -82,24 +73,30 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _sweep_options(args: argparse.Namespace) -> dict[str, Any]:
+    """What ``evaluate`` and its ``--dry-run`` estimate both take from the flags: the same
+    pipelines over the same images, so the estimate is of the sweep the command would run."""
+    options: dict[str, Any] = {
+        "config": args.config,
+        **backend_options(args),
+        "strategies": args.strategy or (),
+        "prompts": args.prompts or (),
+        "draws": args.draws,
+        "concurrency": args.concurrency,
+        "limit": args.limit,
+    }
+    if args.samples is not None:  # else each pipeline keeps its own (the config's, or 1)
+        options["samples"] = args.samples
+    return options
+
+
 def _dry_run(args: argparse.Namespace, options: dict[str, Any]) -> int:
     """``evaluate --dry-run``: the sweep's estimate; no request, nothing written."""
     from prompt2craft.evaluation.estimate import estimate_evaluate
 
     if args.output_tokens is not None:
         options["output_tokens"] = args.output_tokens
-    estimate = estimate_evaluate(
-        args.manifest,
-        config=args.config,
-        **backend_options(args),
-        strategies=args.strategy or (),
-        prompts=args.prompts or (),
-        draws=args.draws,
-        concurrency=args.concurrency,
-        limit=args.limit,
-        latency_s=args.latency,
-        **options,
-    )
+    estimate = estimate_evaluate(args.manifest, latency_s=args.latency, **options)
     print(estimate)
     return EXIT_OK
 
