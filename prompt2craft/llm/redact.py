@@ -179,10 +179,10 @@ def secret_forms(secret: str) -> frozenset[str]:
     return frozenset(f for f in forms if f)
 
 
-def _current_secrets(extra: Iterable[str] = ()) -> list[str]:
+def _current_secrets(extra: Iterable[str] = (), environment: set[str] | None = None) -> list[str]:
     with _secrets_lock:
         found = set(_secrets)
-    found |= _environment_secrets()
+    found |= _environment_secrets() if environment is None else environment
     found.update(s for s in extra if isinstance(s, str) and len(s) >= MIN_SECRET)
     forms: set[str] = set()
     for secret in found:
@@ -214,13 +214,19 @@ def redact(text: str, secrets: Iterable[str] = (), *, patterns: bool = True) -> 
             userinfo, key-named query parameters); False hides only known keys (used for
             model answers).
     """
+    return _redact(text, secrets, patterns, None)
+
+
+def _redact(text: str, secrets: Iterable[str], patterns: bool, environment: set[str] | None) -> str:
+    """``redact``, with the environment's secrets read once by the caller (``redact_data``
+    redacts hundreds of strings: reading ``os.environ`` for each was most of its time)."""
     if not isinstance(text, str):
         text = str(text)
     if patterns:  # first: the secrets they reveal are then hidden wherever else they occur
         text = _USERINFO.sub(_userinfo, text)
         text = _USERINFO_ENCODED.sub(_userinfo, text)
         text = _QUERY.sub(_query, text)
-    for secret in _current_secrets(secrets):
+    for secret in _current_secrets(secrets, environment):
         if secret in text:
             text = text.replace(secret, REDACTED)
     if patterns:
@@ -240,10 +246,11 @@ def redact_data(
     redacted (``redact``); the strings under a key in ``answers`` (e.g. ``"text"``, a model's
     answer) only of known keys. Dict keys, non-strings and the containers' types are kept."""
     secrets = tuple(secrets)
+    environment = _environment_secrets()
 
     def walk(item: Any, exact: bool) -> Any:
         if isinstance(item, str):
-            return redact(item, secrets, patterns=patterns and not exact)
+            return _redact(item, secrets, patterns and not exact, environment)
         if isinstance(item, dict):
             return {k: walk(v, exact or k in answers) for k, v in item.items()}
         if isinstance(item, list):
