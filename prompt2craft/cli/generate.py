@@ -85,9 +85,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
     # first import, so that it loads EGL/OSMesa directly (not GLFW, then a reload)
     from prompt2craft.stages.physics.gl import choose_before_simulating
 
-    # (render.warm_up() is not started beside the run: measured on 2 busy cores, it added about
-    # 0.09 s of CPU time and won no wall time)
     choose_before_simulating()
+    # the render process makes the OpenGL context and warms it on the other core meanwhile
+    # (a thread cannot: MuJoCo holds the GIL while it does; see physics.render_process)
+    from prompt2craft.stages.physics import render_process
+
+    render_process.start()
     pipe = _pipeline(args)
     image = Path(args.image) if args.image else None
     if not args.quiet:

@@ -166,9 +166,8 @@ def render_png(
         if target.suffix.lower() != ".png":
             check_png_target(target)  # raises: the suffix is wrong
         check_png_target(target)  # the folder must exist: nothing is created silently
-    mj = _import_mujoco()
-    from PIL import Image
-
+    helper = _RENDER_PROCESS if _RENDER_PROCESS is not None and _RENDER_PROCESS.running() else None
+    mj = None if helper is not None else _import_mujoco()  # a render process has its own context
     from prompt2craft.stages.physics.mujoco_model import build_model
 
     model_of = build_model(craft) if isinstance(craft, Assembly) else craft
@@ -190,15 +189,36 @@ def render_png(
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     with _SHARED.lock:  # one render at a time in the shared context (see the module docstring)
-        pixels = _render_frame(mj, model, data, camera_id, width, height)
-    buffer = io.BytesIO()
-    Image.fromarray(pixels).save(buffer, format="PNG")
-    png = buffer.getvalue()
+        png = None if helper is None else helper.render(model, data, camera_id, width, height)
+        if png is None:  # no render process, or it could not serve: draw here
+            mj = mj or _import_mujoco()
+            png = encode_png(_render_frame(mj, model, data, camera_id, width, height))
     if target is not None:
         from prompt2craft.files import write_atomic
 
         write_atomic({target: png})
     return png
+
+
+_RENDER_PROCESS: Any = None
+"""The forked render process that draws this process's frames (``render_process``, which sets
+it with ``use_render_process``), or None: frames are drawn here."""
+
+
+def use_render_process(helper: Any) -> None:
+    """Let ``helper`` draw the frames of ``render_png``: an object with ``running() -> bool``
+    and ``render(model, data, camera_id, width, height) -> bytes | None`` (None: draw here)."""
+    global _RENDER_PROCESS
+    _RENDER_PROCESS = helper
+
+
+def encode_png(pixels: Any) -> bytes:
+    """The PNG file of an RGB frame (H x W x 3 ``uint8``)."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(pixels).save(buffer, format="PNG")
+    return buffer.getvalue()
 
 
 class _Shared:
@@ -381,9 +401,10 @@ def warm_up(*, background: bool = True) -> threading.Thread | None:
     """Make the shared OpenGL context and draw one small frame in it, so that the first real
     render skips the one-time costs (context creation, Mesa compiling its texture and shader
     code: about 0.2-0.3 s with the software renderer). For a process that will render later
-    and has a core to spare meanwhile (a notebook or a server at start-up); the image of a later
-    render is the same. Any failure is silent: the real render reports it. (The CLI's
-    ``generate`` does not call it: on 2 busy cores it cost CPU time and won no wall time.)
+    and waits meanwhile (a notebook between cells, a server at start-up): MuJoCo holds the GIL
+    while it makes the context, so the thread does not run beside busy Python code (the CLI
+    forks ``render_process`` instead). The image of a later render is the same. Any failure is
+    silent: the real render reports it.
 
     Returns:
         The thread (``background=True``), else None once done.
