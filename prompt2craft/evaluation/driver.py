@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import contextlib
 import functools
 import hashlib
 import json
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -170,6 +171,10 @@ class Driver:
         # prompts being used: built when a trial needs one, dropped when its last trial ends
         self.prompts: dict[tuple[str, str], asyncio.Future[Prompt]] = {}
         self.prompt_users: dict[tuple[str, str], int] = {}
+        # the rows whose trials hold a place in ``window`` (trials running per row, and a lock
+        # so that the trials of one row take one place between them)
+        self.row_trials: dict[tuple[str, str], int] = {}
+        self.row_locks: dict[tuple[str, str], asyncio.Lock] = {}
         self._built_first = False
         self.inflight: dict[str, _Shared] = {}
         self.orphans: set[asyncio.Task[dict[str, Any]]] = set()
@@ -274,10 +279,12 @@ class Driver:
             for name in self.named
         ]
         self.tally.trials = len(jobs)
-        # Trials run at most ``window`` at a time (in manifest order), so only their prompts
-        # (a decoded and encoded image each, MBs for a photo) are alive, whatever the size of
-        # the manifest; enough of them to keep ``concurrency`` requests in flight while others
-        # are judged.
+        # Trials of at most ``window`` rows (prompts) run at a time (in manifest order), so only
+        # their prompts (a decoded and encoded image each, MBs for a photo) are alive, whatever
+        # the size of the manifest; enough of them to keep ``concurrency`` requests in flight
+        # while others are judged. Counted in rows, not trials: the pipelines of a group share a
+        # row's prompt and its first requests, so a window of trials would hold one request per
+        # pipeline fewer in flight (4 strategies: a quarter of ``concurrency``).
         self.window = asyncio.Semaphore(max(2 * self.concurrency, self.concurrency + 4))
         for name, sample, draw in jobs:
             if f"{name}:{sample.id}:{draw}" in self.trials:
@@ -416,10 +423,27 @@ class Driver:
         if done is not None:
             return done
         try:
-            async with self.window:  # a bounded number of trials (and prompts) at once
+            async with self._row_place((self.groups[name], sample.id)):
                 return await self._run_trial(tkey, name, sample, draw)
         finally:
             self._drop_prompt(name, sample)
+
+    @contextlib.asynccontextmanager
+    async def _row_place(self, key: tuple[str, str]) -> AsyncIterator[None]:
+        """A place in ``window`` for a trial of row ``key``: taken by the row's first running
+        trial, shared by the others, given back when the last one ends."""
+        async with self.row_locks.setdefault(key, asyncio.Lock()):  # one row, one place
+            if key not in self.row_trials:
+                await self.window.acquire()
+                self.row_trials[key] = 0
+            self.row_trials[key] += 1
+        try:
+            yield
+        finally:
+            self.row_trials[key] -= 1
+            if not self.row_trials[key]:
+                del self.row_trials[key]
+                self.window.release()
 
     def _input_error(
         self, tkey: str, name: str, sample: Sample, draw: int, error: Exception

@@ -134,15 +134,37 @@ def _repair_job(judge: Judge, answer: str, seed: int, options: dict[str, Any]) -
     return repair(answer, judge=judge, seed=seed, **options).model_dump_json()
 
 
+PROMPT_THREADS = 2
+"""Threads that build prompts, in the order asked (first come, first built): the first rows'
+prompts are ready first, so the first requests leave soon after a sweep starts (the loop's
+default executor ran up to 6 at once, each slowed by the others, so the first request waited
+for about as long as the first 16 prompts took)."""
+
+_BUILDER: dict[int, concurrent.futures.ThreadPoolExecutor] = {}  # per pid: a fork has no threads
+
+
+def _prompt_builder() -> concurrent.futures.ThreadPoolExecutor:
+    builder = _BUILDER.get(os.getpid())
+    if builder is None:
+        builder = concurrent.futures.ThreadPoolExecutor(
+            PROMPT_THREADS, thread_name_prefix="p2c-prompt"
+        )
+        _BUILDER.clear()
+        _BUILDER[os.getpid()] = builder
+    return builder
+
+
 def off_the_loop(build: Callable[[], T], *, first: bool) -> asyncio.Future[T]:
-    """``build()`` (a prompt: image decoding and encoding) on a thread, off the event loop.
+    """``build()`` (a prompt: image decoding and encoding) on a thread, off the event loop
+    (``PROMPT_THREADS`` of them, in the order asked).
 
     The ``first`` one runs on the loop's thread, after importing Pillow and every image plugin
     there: lazy imports in threads are not safe, and it fills the prompt caches. An error is
     raised to whoever awaits the future.
     """
     if not first:
-        return asyncio.ensure_future(asyncio.to_thread(build))
+        loop = asyncio.get_running_loop()
+        return asyncio.ensure_future(loop.run_in_executor(_prompt_builder(), build))
     from PIL import Image, ImageOps  # noqa: F401
 
     Image.init()

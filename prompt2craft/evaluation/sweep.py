@@ -32,7 +32,8 @@ stages and function versions. The driver (``driver.py``) gives that loop its hoo
   the row again; ``report`` lists those rows and counts them in no table;
 - the run folder is locked for the whole sweep (``runlog.lock_run``: ``RUN_DIR/.lock``): a
   second sweep on the same folder is refused at once with the holder's pid;
-- at most ``max(2 * concurrency, concurrency + 4)`` trials run at once (manifest order), and a
+- the trials of at most ``max(2 * concurrency, concurrency + 4)`` rows run at once (manifest
+  order; the pipelines of a row share its prompt and first requests), and a
   prompt (the decoded and encoded image) is built when its first trial starts and dropped when
   its last one ends, so memory does not grow with the manifest;
 - every LLM answer is logged (an ``answer`` record) the moment it arrives, before judging, so
@@ -328,6 +329,12 @@ def _named(pipelines: Any) -> dict[str, Pipeline]:
             raise ConfigurationError(f"{name!r} is a {type(pipe).__name__}, not a Pipeline")
         if not name or "/" in name or ":" in name:
             raise ConfigurationError(f"bad pipeline name {name!r} (no '/' or ':')")
+        if getattr(pipe, "critic", None) is not None:  # never silently a sweep without it
+            raise ConfigurationError(
+                f"pipeline {name!r} has a critic ({pipe.critic!r}); sweeps do not run critics "
+                f"yet: sweep pipe.replace(critic=None), or run the critic per image with "
+                f"Pipeline.run"
+            )
     return named
 
 

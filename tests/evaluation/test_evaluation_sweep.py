@@ -219,6 +219,37 @@ def test_sweep_over_http_with_the_loopback_server(
     assert report(run).table1.set_index("category").loc["table", "feedback"] == 100.0
 
 
+def test_pipelines_sharing_first_requests_keep_concurrency_requests_in_flight(
+    tmp_path: Path, loopback_llm: LoopbackLLM, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the paper's four strategies share each row's first request: the trial window must count
+    # rows, or 4 strategies x 8 images at concurrency 4 held only 2 requests in flight at once
+    monkeypatch.setenv("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
+    monkeypatch.setenv("LOOPBACK_KEY", "sk-canary-SWEEP-3")
+    loopback_llm.default = Reply(
+        text=p2c.get_category("table").template_json(), hold_until_in_flight=4
+    )
+    backend = {
+        "type": "openai_compatible",
+        "model": "loopback-model",
+        "api_base": loopback_llm.url,
+        "api_key_env": "LOOPBACK_KEY",
+    }
+    lines = ["image,category"]
+    for index in range(8):  # distinct files, the same picture: 8 rows, 8 first requests
+        (tmp_path / f"t{index}.png").write_bytes(
+            (IMAGES / "table.png").read_bytes() + b"\0" * index
+        )
+        lines.append(f"t{index}.png,table")
+    (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
+    result = sweep(
+        pipelines(backend), tmp_path / "m.csv", out=tmp_path / "run", executor="thread",
+        concurrency=4, progress=False,
+    )  # fmt: skip
+    assert result.ok == 32 and loopback_llm.count == 8
+    assert loopback_llm.max_in_flight == 4
+
+
 def test_dask_executor_on_a_local_cluster(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
     from distributed import Client, LocalCluster

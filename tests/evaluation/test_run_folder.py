@@ -253,7 +253,7 @@ def test_prompts_are_built_when_needed_and_dropped_after(
     )
     assert done.trials == 2 * rows
     assert built[0] == rows  # one prompt per row, shared by the pipelines of its group
-    assert most[0] <= 5 < rows  # the trial window (concurrency 1: 5 trials), not the manifest
+    assert most[0] <= 5 < rows  # the row window (concurrency 1: 5 rows), not the manifest
 
 
 # ------------------------------------------------------------------ workers die with the CLI
