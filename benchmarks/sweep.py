@@ -1,126 +1,219 @@
-"""Sweep overhead against the ideal, with the loopback LLM server (no network, no key).
+"""A sweep as a user runs it: ``prompt2craft evaluate`` in a fresh process against a loopback LLM.
 
-Every request waits LATENCY seconds at the server and answers with a valid craft, so the ideal
-wall time of a sweep is requests x LATENCY / concurrency; the ratio measured / ideal is the
-driver's overhead (logging with fsync, judging on the executor, scheduling). Target <= 1.2x.
+The loopback OpenAI-compatible server (no network, no key) waits ``--latency`` seconds per
+request and answers like a sampling model: for the category the prompt names, the offline
+planner's seeded variation of the template at temperature ``--temperature`` (0.7: some answers
+pass, others fail format, position or physics, so re-prompts, feedback and every stage are
+exercised; the nth request with the same prompt gets the nth variation, as resampling a real
+model gives new answers). The manifest holds ``--copies`` copies of each of the eight example
+photos (distinct files), run with the paper's four strategies.
 
-    python benchmarks/sweep.py [--images 32] [--latency 3] [--concurrency 16] [--executor thread]
+Measured per backend (the light ``openai_compatible`` one that ``--api-base`` picks, and
+``--backend litellm``), each command timed from its launch (interpreter, imports, litellm's
+included):
+- ``first request``: from the launch to the first request the server receives
+  (target <= 1 s);
+- ``wall`` against ``bound`` = max(requests x latency / concurrency, the longest chain's
+  requests x latency): no driver making these requests at that concurrency finishes sooner;
+  the ratio is the sweep's overhead (interpreter and imports, the worker pool's start, prompt
+  and image encoding, judging, the run log with fsync) plus what the chains' order costs
+  (a re-prompt waits for the answer before it). ``greedy``: for reference, the same requests
+  scheduled in the log's order with zero overhead;
+- the answers' verdicts (passed, or the stage that failed) from the run log.
 
-Measured on the 2-core box (litellm imported before timing): 3 s per answer, 32 images, 16 in
-flight: 1.25x with local processes, 1.33x with threads; at 0.5 s per answer 2.8x, since the
-driver's own CPU work (prompt and image encoding on the event loop, litellm's per-call work,
-judging ~50 ms a craft) no longer hides behind the wait. With a real provider's latency
-(seconds to minutes) the ratio approaches 1.
-
-Also prints the validation throughput (crafts judged per second per worker) of the executor.
+    python benchmarks/sweep.py [--copies 4] [--latency 3] [--concurrency 16] [--executor local]
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
+import hashlib
+import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from timing import run_recorded
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+BACKENDS = ("openai_compatible", "litellm")
+FIRST_REQUEST_TARGET_S = 1.0
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--images", type=int, default=32)
-    parser.add_argument("--latency", type=float, default=3.0)
+    parser.add_argument("--copies", type=int, default=4, help="copies of each example photo")
+    parser.add_argument("--latency", type=float, default=3.0, help="seconds per answer")
     parser.add_argument("--concurrency", type=int, default=16)
     parser.add_argument("--executor", default="local")
-    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--temperature", type=float, default=0.7)
     args = parser.parse_args()
 
     from loopback_llm import LoopbackLLM, Reply
 
-    import prompt2craft as p2c
-    from prompt2craft.evaluation.sweep import sweep
-
-    os.environ["PROMPT2CRAFT_FORBID_NETWORK_LLM"] = "1"
-    os.environ["LOOPBACK_KEY"] = "sk-benchmark"
     server = LoopbackLLM().start()
-    server.default = Reply(text=p2c.get_category("table").template_json(), delay_s=args.latency)
-    backend = {
-        "type": "litellm",
-        "model": "openai/loopback-model",
-        "api_base": server.url,
-        "api_key_env": "LOOPBACK_KEY",
-    }
+    responder = Responder(args.temperature, args.latency, Reply)
     work = Path(tempfile.mkdtemp(prefix="p2c-sweep-bench-"))
     try:
-        image = (ROOT / "examples" / "images" / "table.png").read_bytes()
-        lines = ["image,category"]
-        for index in range(args.images):
-            (work / f"t{index}.png").write_bytes(image + b"\0" * index)
-            lines.append(f"t{index}.png,table")
-        (work / "m.csv").write_text("\n".join(lines) + "\n")
-        base = p2c.Pipeline(backend)
-        # Import litellm and open its client outside the timed run (~3 s on this machine): the
-        # ideal counts only the requests' latency.
-        server.default = Reply(text="warm up")
-        base.llm.complete(_request())
-        server.default = Reply(text=p2c.get_category("table").template_json(), delay_s=args.latency)
-        pipes = [
-            base.replace(strategy=s) for s in ("none", "resample", "feedback-presim", "feedback")
-        ]
-        start = time.perf_counter()
-        result = sweep(
-            pipes,
-            work / "m.csv",
-            out=work / "run",
-            concurrency=args.concurrency,
-            executor=args.executor,
-            workers=args.workers,
-            progress=False,
-        )
-        wall = time.perf_counter() - start
-        ideal = result.requested * args.latency / args.concurrency
-        print(result)
+        manifest = _manifest(work, args.copies)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env.update(PROMPT2CRAFT_FORBID_NETWORK_LLM="1", LOOPBACK_KEY="sk-benchmark")
         print(
-            f"requests {result.requested}, latency {args.latency} s, concurrency "
-            f"{args.concurrency}: wall {wall:.2f} s, ideal {ideal:.2f} s, "
-            f"overhead {wall / ideal:.2f}x (executor {args.executor}, pool start included)"
+            f"{args.copies * 8} images (8 categories x {args.copies}), strategies none, "
+            f"resample, feedback_presim, feedback; {args.latency:g} s per answer, concurrency "
+            f"{args.concurrency}, executor {args.executor}, answers at temperature "
+            f"{args.temperature:g}"
         )
-        from prompt2craft.evaluation.runlog import read_records
-
-        records = read_records(work / "run")
-        judged = [r["judge_s"] for r in records if r["type"] == "attempt"]
-        waits = sorted(
-            r["response"]["latency_s"]
-            for r in records
-            if r["type"] == "attempt" and r.get("response")
+        print(_load("before"))
+        header = (
+            f"{'backend':18} {'first req s':>11} {'wall s':>7} {'requests':>8} {'bound s':>7} "
+            f"{'greedy s':>8} {'ratio':>5}  verdicts"
         )
-        if waits:
-            # a request ~1 s over LATENCY is a TCP SYN retransmit: the loopback server's listen
-            # backlog (socketserver's default, 5) overflows when 16 connections open at once
+        print(header)
+        firsts = []
+        for backend in BACKENDS:
+            server.reset()
+            responder.seen.clear()
+            server.responder = responder
+            out = work / f"run-{backend}"
+            command = [
+                sys.executable, "-m", "prompt2craft", "evaluate", str(manifest),
+                "--out", str(out), "--llm", "openai/loopback-model",
+                "--api-base", server.url, "--api-key-env", "LOOPBACK_KEY",
+                "--backend", backend, "--concurrency", str(args.concurrency),
+                "--executor", args.executor, "--quiet",
+            ]  # fmt: skip
+            start = time.perf_counter()
+            done = subprocess.run(command, env=env, cwd=ROOT, capture_output=True, text=True)
+            wall = time.perf_counter() - start
+            if done.returncode != 0:
+                raise SystemExit(f"{backend}: exit {done.returncode}\n{done.stderr[-2000:]}")
+            arrivals = [r.time for r in server.requests]
+            first = min(arrivals) - start
+            firsts.append(first)
+            greedy, longest = _schedule(out, args.latency, args.concurrency)
+            bound = max(len(arrivals) * args.latency / args.concurrency, longest * args.latency)
             print(
-                f"request latency: median {waits[len(waits) // 2]:.2f} s, max {waits[-1]:.2f} s, "
-                f"{sum(w > args.latency + 0.8 for w in waits)} over {args.latency + 0.8:.1f} s"
+                f"{backend:18} {first:11.2f} {wall:7.2f} {len(arrivals):8d} {bound:7.2f} "
+                f"{greedy:8.2f} {wall / bound:5.2f}  {_verdicts(out)}"
             )
-        if judged:
-            mean = sum(judged) / len(judged)
-            print(
-                f"validation: {len(judged)} crafts, {mean * 1000:.0f} ms each = "
-                f"{1 / mean:.1f} crafts/s per worker"
-            )
+        print(_load("after"))
+        for backend, first in zip(BACKENDS, firsts, strict=True):
+            met = "met" if first <= FIRST_REQUEST_TARGET_S else "MISSED"
+            print(f"{backend}: first request within {FIRST_REQUEST_TARGET_S:g} s: {met}")
     finally:
         server.stop()
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _request():  # type: ignore[no-untyped-def]
-    from prompt2craft.model.exchange import LLMRequest
+class Responder:
+    """Answers a request like a sampling model: the planner's variation for the prompt's
+    category, the nth one for the nth request with the same prompt."""
 
-    return LLMRequest(messages=({"role": "user", "content": "warm up"},))
+    def __init__(self, temperature: float, latency: float, reply: Any) -> None:
+        from prompt2craft.llm.offline.planner import TemplatePlanner
+
+        self.planner = TemplatePlanner(temperature=temperature)
+        self.latency = latency
+        self.reply = reply
+        self.seen: collections.Counter[str] = collections.Counter()
+
+    def __call__(self, received: Any) -> Any:
+        from prompt2craft.model.exchange import LLMRequest
+
+        text = json.dumps((received.body or {}).get("messages", []))
+        digest = hashlib.sha256(text.encode()).hexdigest()
+        self.seen[digest] += 1
+        names = ("bookshelf", "bus", "chair", "hammer", "scooter", "skateboard", "table", "truck")
+        category = max(names, key=lambda name: text.count(f" {name}"))
+        request = LLMRequest(
+            messages=({"role": "user", "content": digest},),
+            category=category,
+            seed=int(digest[:8], 16),
+            attempt=self.seen[digest] - 1,
+        )
+        answer = self.planner.complete(request).text
+        return self.reply(text=answer, delay_s=self.latency)
+
+
+def _load(when: str) -> str:
+    values = " ".join(f"{value:.2f}" for value in os.getloadavg())
+    return f"load average {values} ({when}); {os.cpu_count()} CPUs"
+
+
+def _manifest(work: Path, copies: int) -> Path:
+    rows = ["image,category"]
+    images = ROOT / "examples" / "images"
+    for line in (images / "manifest.csv").read_text().splitlines()[1:]:
+        name, category = line.split(",")
+        data = (images / name).read_bytes()
+        for copy in range(copies):
+            target = work / f"{category}-{copy}.png"
+            target.write_bytes(data + b"\0" * copy)  # distinct files, the same picture
+            rows.append(f"{target.name},{category}")
+    manifest = work / "manifest.csv"
+    manifest.write_text("\n".join(rows) + "\n")
+    return manifest
+
+
+def _schedule(run: Path, latency: float, concurrency: int) -> tuple[float, int]:
+    """The same requests (the run log's chains) with zero overhead: the wall time of a greedy
+    schedule in the log's order (each request takes ``latency``, at most ``concurrency`` at
+    once, a re-prompt ready the moment the answer before it in its chain arrives, judging free;
+    a reference, not a bound: another order can finish sooner), and the longest chain's
+    number of requests."""
+    import heapq
+
+    from prompt2craft.evaluation.runlog import read_records
+
+    records = list(read_records(run))
+    requested = {r["key"] for r in records if r.get("type") == "answer"}
+    before: dict[str, str | None] = {}
+    for record in records:
+        if record.get("type") == "trial":
+            chain = [key for key in record.get("attempts", []) if key in requested]
+            for previous, key in zip([None, *chain], chain, strict=False):
+                before.setdefault(key, previous)
+    depth: dict[str, int] = {}
+    for key, previous in before.items():  # a chain's keys come in order
+        depth[key] = 1 + (depth.get(previous, 0) if previous is not None else 0)
+    order = {key: i for i, key in enumerate(before)}
+    after: dict[str | None, list[str]] = collections.defaultdict(list)
+    for key, previous in before.items():
+        after[previous].append(key)
+    ready = [(0.0, order[key], key) for key in after[None]]
+    heapq.heapify(ready)
+    running: list[float] = []  # finish times of the requests in flight
+    end = 0.0
+    while ready:
+        at, _, key = heapq.heappop(ready)
+        if len(running) == concurrency:
+            at = max(at, heapq.heappop(running))
+        done = at + latency
+        heapq.heappush(running, done)
+        end = max(end, done)
+        for following in after[key]:
+            heapq.heappush(ready, (done, order[following], following))
+    return end, max(depth.values(), default=0)
+
+
+def _verdicts(run: Path) -> str:
+    from prompt2craft.evaluation.runlog import read_records
+
+    counts: collections.Counter[str] = collections.Counter()
+    for record in read_records(run):
+        if record.get("type") == "attempt":
+            verdict = record.get("verdict") or {}
+            counts[verdict.get("failed_stage") or "passed"] += 1
+    return ", ".join(f"{name} {count}" for name, count in counts.most_common())
 
 
 if __name__ == "__main__":
