@@ -283,8 +283,8 @@ class Driver:
         # their prompts (a decoded and encoded image each, MBs for a photo) are alive, whatever
         # the size of the manifest; enough of them to keep ``concurrency`` requests in flight
         # while others are judged. Counted in rows, not trials: the pipelines of a group share a
-        # row's prompt and its first requests, so a window of trials would hold one request per
-        # pipeline fewer in flight (4 strategies: a quarter of ``concurrency``).
+        # row's prompt and its first requests, so a window of ``2 x concurrency`` trials of the
+        # paper's four strategies held half of ``concurrency`` requests in flight.
         self.window = asyncio.Semaphore(max(2 * self.concurrency, self.concurrency + 4))
         for name, sample, draw in jobs:
             if f"{name}:{sample.id}:{draw}" in self.trials:
