@@ -20,8 +20,9 @@ a fresh process: the first display of a first and of a second result, and the me
 ones. Target: later ones <= 0.1 s.
 
 Part 2, best-of-N against a loopback OpenAI-compatible server (real HTTP through litellm) that
-adds a fixed latency to every answer: ``samples`` chains, ``resample`` with answers that always
-fail format (3 requests per chain), ``concurrency`` requests in flight. The ideal wall time is
+adds a fixed latency to every answer: ``samples`` chains, ``resample`` with answers that parse,
+are placed and simulated and always fail the hit test (3 requests per chain, each judged by
+every stage), ``concurrency`` requests in flight. The ideal wall time is
 latency x requests / concurrency; target: wall <= 1.2 x ideal.
 
 Run: python benchmarks/generate.py [--repeat N] [--latency S] [--categories C ...]
@@ -172,6 +173,18 @@ def display(repeat: int) -> None:
     print(f"target: later displays <= {DISPLAY_TARGET_S} s: {'met' if met else 'MISSED'}")
 
 
+def _fails_physics() -> str:
+    """An answer for a hammer that parses, is placed and simulated, and fails the hit test (the
+    bookshelf's template: ``physics.hit.missed``), so every request is judged by every stage."""
+    import prompt2craft as p2c
+
+    answer = p2c.get_category("bookshelf").template_json()
+    verdict = p2c.judge(answer, category="hammer")
+    if verdict.failed_stage != "physics":
+        raise SystemExit(f"the benchmark's answer should fail physics: {verdict.summary()}")
+    return answer
+
+
 def best_of_n(latency_s: float) -> None:
     import os
 
@@ -182,7 +195,8 @@ def best_of_n(latency_s: float) -> None:
     os.environ.setdefault("PROMPT2CRAFT_FORBID_NETWORK_LLM", "1")
     server = LoopbackLLM().start()
     try:
-        server.default = Reply(text="no plan here", delay_s=latency_s)
+        answer = _fails_physics()
+        server.default = Reply(text=answer, delay_s=latency_s)
         backend = {"type": "litellm", "model": "openai/bench", "api_base": server.url,
                    "api_key": "sk-bench"}  # fmt: skip
         p2c.Pipeline(backend, strategy="none").run("hammer")  # import litellm, warm the client
@@ -192,7 +206,7 @@ def best_of_n(latency_s: float) -> None:
         )
         for samples, concurrency in ((1, 1), (4, 4), (8, 4), (8, 8), (16, 8)):
             server.reset()
-            server.default = Reply(text="no plan here", delay_s=latency_s)
+            server.default = Reply(text=answer, delay_s=latency_s)
             pipe = p2c.Pipeline(
                 backend, strategy="resample", samples=samples, concurrency=concurrency
             )
