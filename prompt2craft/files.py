@@ -24,6 +24,9 @@ from prompt2craft.errors import ConfigurationError, Prompt2CraftError
 
 MiB = 1024 * 1024
 
+MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".stl", ".ply", ".off")
+"""File suffixes read as meshes (a reference, a part mesh), never as a plan."""
+
 MAX_PLAN_FILE_BYTES = 16 * MiB
 """Largest plan or LLM answer file the command line reads (``validate``, ``simulate``, …).
 

@@ -176,8 +176,15 @@ def cmd_baseline(args: argparse.Namespace) -> int:
     return EXIT_OK if verdict is not None and verdict.ok else EXIT_INVALID
 
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp", ".bmp")
+"""A ``similarity`` reference with one of these suffixes is a photo: silhouette IoU."""
+
+
 def cmd_similarity(args: argparse.Namespace) -> int:
-    """``prompt2craft similarity``: Chamfer, Hausdorff and F-score against a reference mesh."""
+    """``prompt2craft similarity``: Chamfer, Hausdorff and F-score against a reference mesh, or
+    the silhouette IoU against a photo (a reference with an image suffix)."""
+    if Path(args.reference).suffix.lower() in IMAGE_SUFFIXES:
+        return _image_similarity(args)
     from prompt2craft.evaluation.similarity import similarity
 
     measured = similarity(
@@ -195,3 +202,35 @@ def cmd_similarity(args: argparse.Namespace) -> int:
     else:
         print(measured)
     return EXIT_OK
+
+
+def _image_similarity(args: argparse.Namespace) -> int:
+    """``prompt2craft similarity CRAFT IMAGE``: the silhouette IoU; no mask: ``EXIT_INVALID``."""
+    from prompt2craft.pipeline.image_similarity import image_similarity
+
+    mesh_only = [
+        flag
+        for flag, value, default in (
+            ("--align", args.align, "none"),
+            ("--points", args.points, 100_000),
+            ("--frame", args.frame, "auto"),
+            ("--units", args.units, "auto"),
+        )
+        if value != default
+    ]
+    if mesh_only:
+        one = len(mesh_only) == 1
+        error(
+            args.command,
+            f"{', '.join(mesh_only)} only appl{'ies' if one else 'y'} to a reference mesh; "
+            f"{args.reference} is an image (silhouette IoU): leave {'it' if one else 'them'} out",
+        )
+        return EXIT_USAGE
+    measured = image_similarity(
+        args.craft, args.reference, scene=load_scene(args.scene) if args.scene else None
+    )
+    if args.json:
+        print_json(measured.to_dict())
+    else:
+        print(measured)
+    return EXIT_INVALID if measured.iou is None else EXIT_OK

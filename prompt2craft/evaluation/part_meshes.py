@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 from prompt2craft.errors import MeshError
 from prompt2craft.evaluation.mesh_frames import Frame as Frame  # re-exported (public name)
 from prompt2craft.evaluation.mesh_frames import check_frame, frame_matrix, resolve_frame
-from prompt2craft.files import MiB, read_bounded
+from prompt2craft.files import MESH_SUFFIXES, MiB, read_bounded
 
 if TYPE_CHECKING:
     import trimesh
@@ -27,9 +27,6 @@ MIN_VOLUME_FRACTION = 1e-5
 
 MIN_VERTICES_FALLBACK = 100
 """When the volume filter removes every part, parts with at least this many vertices are kept."""
-
-MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".stl", ".ply", ".off")
-"""Part-mesh files read from a folder (other files are ignored)."""
 
 
 # -- reading -----------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict
 
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.evaluation.metrics import SimilarityResult, load_mesh, shape_similarity
+from prompt2craft.files import MESH_SUFFIXES
 
 if TYPE_CHECKING:
     import trimesh
@@ -18,9 +19,6 @@ if TYPE_CHECKING:
     from prompt2craft.model.scene import Scene
 
 Align = Literal["none", "yaw4"]
-
-MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".stl", ".ply", ".off")
-"""File suffixes read as meshes; anything else is read as a plan or a raw LLM answer."""
 
 
 class AlignedSimilarity(BaseModel):
