@@ -27,6 +27,7 @@ _EXPORTS: dict[str, str] = {
     "Judge": "prompt2craft.stages.judge",
     "repair": "prompt2craft.pipeline.repair",
     "RepairResult": "prompt2craft.pipeline.repair",
+    "CriticRound": "prompt2craft.pipeline.result",
     # the stages one by one (the README's walk-through)
     "build_prompt": "prompt2craft.prompt.build",
     "PromptTemplates": "prompt2craft.prompt.build",
@@ -56,10 +57,12 @@ _EXPORTS: dict[str, str] = {
     "Outcome": "prompt2craft.stages.physics.functions.base",
     "function_test": "prompt2craft.stages.physics.functions.base",
     "Strategy": "prompt2craft.pipeline.strategies",
+    "Critic": "prompt2craft.pipeline.critics",
     "llm_backends": "prompt2craft.llm.base",
     "validators": "prompt2craft.stages.validation",
     "function_tests": "prompt2craft.stages.physics.functions.base",
     "strategies": "prompt2craft.pipeline.strategies",
+    "critics": "prompt2craft.pipeline.critics",
     "categories": "prompt2craft.model.category",
     "geometry_kernels": "prompt2craft.stages.position.kernel",
     "part_generators": "prompt2craft.evaluation.baseline",
@@ -80,6 +83,10 @@ _EXPORTS: dict[str, str] = {
     "Report": "prompt2craft.evaluation.report",
     "load_dataset": "prompt2craft.evaluation.dataset",
     "shape_similarity": "prompt2craft.evaluation.metrics",
+    "image_similarity": "prompt2craft.pipeline.image_similarity",
+    "ImageSimilarity": "prompt2craft.pipeline.image_similarity",
+    "object_mask": "prompt2craft.pipeline.image_similarity",
+    "ObjectMask": "prompt2craft.pipeline.image_similarity",
     # errors (the rest of the hierarchy: prompt2craft.errors)
     "Prompt2CraftError": "prompt2craft.errors",
     "ConfigurationError": "prompt2craft.errors",
@@ -187,9 +194,16 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs: exactly the 
     from prompt2craft.model.rules import Rule
     from prompt2craft.model.scene import Scene, default_scene, load_scene
     from prompt2craft.model.verdict import Verdict
+    from prompt2craft.pipeline.critics import Critic, critics
+    from prompt2craft.pipeline.image_similarity import (
+        ImageSimilarity,
+        ObjectMask,
+        image_similarity,
+        object_mask,
+    )
     from prompt2craft.pipeline.pipeline import Pipeline
     from prompt2craft.pipeline.repair import RepairResult, repair
-    from prompt2craft.pipeline.result import Attempt, CraftResult
+    from prompt2craft.pipeline.result import Attempt, CraftResult, CriticRound
     from prompt2craft.pipeline.strategies import Strategy, strategies
     from prompt2craft.prompt.build import PromptTemplates, build_prompt
     from prompt2craft.registry import to_config

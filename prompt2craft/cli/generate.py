@@ -14,7 +14,7 @@ from prompt2craft.errors import ConfigurationError
 
 if TYPE_CHECKING:  # the CLI imports the library lazily, inside each subcommand
     from prompt2craft.pipeline.pipeline import Pipeline
-    from prompt2craft.pipeline.result import Attempt, CraftResult
+    from prompt2craft.pipeline.result import Attempt, CraftResult, CriticRound
 
 
 def _pipeline(args: argparse.Namespace) -> Pipeline:
@@ -28,11 +28,25 @@ def _pipeline(args: argparse.Namespace) -> Pipeline:
     backend = backend_spec(**backend_options(args), configured=configured)
     if backend is not None:
         changes["backend"] = backend
-    for option in ("strategy", "samples", "scene", "cache"):
-        value = getattr(args, option)
+    for option in ("strategy", "samples", "scene", "cache", "critic", "critic_rounds"):
+        value = getattr(args, option, None)
         if value is not None:
             changes[option] = value
     return base.replace(**changes) if base is not None else Pipeline(**changes)
+
+
+def critic_summary(result: CraftResult) -> str:
+    """The critic's line of the summary: the IoU before the first round and after the last."""
+    rounds = result.critic
+    kept = sum(entry.accepted for entry in rounds)
+    before, after = rounds[0].iou_before, rounds[-1].iou_after
+    if before is None:
+        return f"critic {rounds[0].critic}: nothing changed: {rounds[0].note}"
+    shown = "n/a" if after is None else f"{after:.3f}"
+    return (
+        f"critic {rounds[0].critic}: silhouette IoU {before:.3f} -> {shown} "
+        f"({kept} of {len(rounds)} round(s) kept a change)"
+    )
 
 
 def generate_json(result: CraftResult, out: str) -> dict[str, Any]:
@@ -66,6 +80,7 @@ def generate_json(result: CraftResult, out: str) -> dict[str, Any]:
         ],
         "verdict": final.verdict.summary() if final is not None else None,
         "wall_s": round(result.wall_s, 4),
+        **({"critic": [r.model_dump(mode="json") for r in result.critic]} if result.critic else {}),
     }
 
 
@@ -100,7 +115,18 @@ def cmd_generate(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"  {attempt.line()}", file=sys.stderr)
 
-    result = pipe.run(category, image=image, function=function, seed=args.seed, on_attempt=report)
+    def report_round(entry: CriticRound) -> None:
+        if not args.quiet:
+            print(f"  {entry.line()}", file=sys.stderr)
+
+    result = pipe.run(
+        category,
+        image=image,
+        function=function,
+        seed=args.seed,
+        on_attempt=report,
+        on_critic_round=report_round,
+    )
     result = result.save(args.out)
     if args.json:
         print_json(generate_json(result, args.out))
@@ -108,6 +134,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         verdict = result.verdict
         head = "ok" if result.ok else "no craft passed every stage"
         print(f"{head}: {category.name} after {result.requests} attempt(s), {result.wall_s:.2f} s")
+        if result.critic:
+            print(critic_summary(result))
         if verdict is not None and not result.ok:
             print(verdict.describe("the best attempt"))
         written = ", ".join(name for name, what in result.files.items() if "skipped" not in what)

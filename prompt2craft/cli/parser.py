@@ -260,8 +260,23 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument(
         "--out", metavar="DIR", required=True, help="folder for the results (files are replaced)"
     )
+    generate.add_argument(
+        "--critic",
+        metavar="NAME",
+        help="after a craft passes, make it look more like the photo: silhouette (offline edits), "
+        "llm (ask the backend) or a registered critic; each change is kept only when it passes "
+        "every stage and raises the silhouette IoU (default: none)",
+    )
+    generate.add_argument(
+        "--critic-rounds",
+        type=positive,
+        metavar="N",
+        help="the most critic rounds (default 3; needs --critic or a config's critic)",
+    )
     generate.add_argument("--json", action="store_true", help="print one JSON object")
-    generate.add_argument("--quiet", action="store_true", help="no line per attempt on stderr")
+    generate.add_argument(
+        "--quiet", action="store_true", help="no line per attempt or critic round on stderr"
+    )
     add_backend_flags(generate)
     generate.set_defaults(handler="cmd_generate")
 
@@ -617,19 +632,31 @@ def build_parser() -> argparse.ArgumentParser:
     similar = commands.add_parser(
         "similarity",
         parents=[common],
-        help="Chamfer, Hausdorff and F-score@0.1 of a craft against a reference mesh",
+        help="Chamfer, Hausdorff and F-score@0.1 of a craft against a reference mesh, or its "
+        "silhouette IoU against a photo",
         description=(
             "Compare a craft (a plan JSON or raw LLM answer, placed; or a mesh file: GLB, glTF, "
             "OBJ, STL, PLY, OFF) with a reference mesh as the paper does: each mesh scaled so "
             "its longest side is 2 about its bounding-box centre, surface samples on each, "
-            "nearest neighbours both ways. See docs/metrics.md."
+            "nearest neighbours both ways. See docs/metrics.md. When REFERENCE is an image "
+            "(.png, .jpg, .jpeg, .webp, .bmp), the craft (a plan or answer file, a saved result "
+            "folder or an Assembly JSON) is compared with the photo instead: the object's mask "
+            "from the alpha channel or a plain background, the best silhouette IoU over camera "
+            "views, and the view (docs/critic.md); exit 1 when the photo gives no mask (the "
+            "reason is printed)."
         ),
     )
-    similar.add_argument("craft", metavar="CRAFT_OR_MESH", help="plan, LLM answer or mesh file")
+    similar.add_argument(
+        "craft",
+        metavar="CRAFT_OR_MESH",
+        help="plan, LLM answer or mesh file (against an image: a plan, answer, saved result "
+        "folder or Assembly JSON)",
+    )
     similar.add_argument(
         "reference",
-        metavar="REFERENCE_MESH",
-        help="reference mesh file (or an exported Assembly JSON), read into the craft frame",
+        metavar="REFERENCE",
+        help="reference mesh file (or an exported Assembly JSON), read into the craft frame; "
+        "or a photo of the object (PNG, JPEG or WebP): silhouette IoU",
     )
     similar.add_argument(
         "--align",

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.verdict import Verdict
 from prompt2craft.pipeline.chain import Chain, Select, answer_here, search_here
-from prompt2craft.pipeline.result import Attempt, CraftResult
+from prompt2craft.pipeline.result import Attempt, CraftResult, CriticRound
 from prompt2craft.pipeline.strategies import build_strategy
 from prompt2craft.stages.judge import Judge, resolve_function_test, resolve_scene, settings_of
 
@@ -49,6 +49,8 @@ OPTIONS = (
     "function_versions",
     "kernel",
     "api_base",
+    "critic",
+    "critic_rounds",
 )
 """The keyword options of ``Pipeline`` (and the keys of its config; ``to_config()`` never
 writes ``api_base``: it is in the backend's spec)."""
@@ -102,6 +104,14 @@ class Pipeline:
             ends up in the backend's spec, so ``to_config()`` keeps it there. A backend that
             takes no ``api_base`` raises its own ``ConfigurationError``. ``replace(backend=...)``
             without ``api_base`` drops it.
+        critic: What runs after a craft passed, to make it look more like the photo: a
+            ``critics`` name (``"silhouette"``: offline edits; ``"llm"``: the backend asked
+            for a revision), a spec (``{"type": "silhouette", "max_candidates": 30}``) or a
+            ``Critic``; None (the default): a passing craft is final. Each round keeps a change
+            only when it passes every stage and raises the silhouette IoU against the photo
+            (``CraftResult.critic``; ``docs/critic.md``).
+        critic_rounds: The most critic rounds (default 3 when a critic is given; a whole
+            number >= 1; only with a critic).
 
     Example:
         >>> pipe = Pipeline("openai/o4-mini-2025-04-16", strategy="resample")  # doctest: +SKIP
@@ -129,6 +139,8 @@ class Pipeline:
         function_versions: dict[str, str] | None = None,
         kernel: Any = None,
         api_base: str | None = None,
+        critic: Any = None,
+        critic_rounds: int | None = None,
     ) -> None:
         from prompt2craft.llm import get_backend
         from prompt2craft.stages.physics.functions.base import function_tests
@@ -155,6 +167,8 @@ class Pipeline:
             "function_versions": function_versions,
             "kernel": kernel,
             "api_base": api_base,
+            "critic": critic,
+            "critic_rounds": critic_rounds,
         }
         self.samples = _positive(samples, "samples")
         if select not in ("first", "best"):
@@ -185,6 +199,7 @@ class Pipeline:
         self.placement = settings_of(PlacementSettings, placement, "placement")
         self.kernel = _kernel(kernel)
         self.strategy = build_strategy(strategy)
+        self.critic, self.critic_rounds = _critic(critic, critic_rounds)
         options = {} if api_base is None else {"api_base": api_base}
         self.llm = get_backend(backend, **options)
         self.cache_path = Path(cache) if cache is not None else None
@@ -263,6 +278,9 @@ class Pipeline:
             config["cache"] = str(self.cache_path)
         if self.kernel is not None:
             config["kernel"] = to_config(self.kernel)
+        if self.critic is not None:  # a pipeline without one writes the config it always did
+            config["critic"] = to_config(self.critic)
+            config["critic_rounds"] = self.critic_rounds
         redacted: dict[str, Any] = redact_data(config)  # no secret in any form, anywhere
         return redacted
 
@@ -277,7 +295,7 @@ class Pipeline:
         """A new pipeline with some options changed, e.g. ``pipe.replace(strategy="none")``.
 
         A new ``backend`` without ``api_base`` drops the old ``api_base`` (it was the old
-        backend's)."""
+        backend's); ``critic=None`` without ``critic_rounds`` drops the old rounds."""
         unknown = sorted(set(changes) - set(OPTIONS))
         if unknown:
             raise ConfigurationError(
@@ -287,6 +305,8 @@ class Pipeline:
         args = {**self._args, **changes}
         if "backend" in changes and "api_base" not in changes:
             args["api_base"] = None
+        if "critic" in changes and changes["critic"] is None and "critic_rounds" not in changes:
+            args["critic_rounds"] = None
         return Pipeline(**args)
 
     @property
@@ -302,10 +322,15 @@ class Pipeline:
 
     def __repr__(self) -> str:
         test = self.function_test[1] if self.function_test else "the category's"
+        critic = ""
+        if self.critic is not None:
+            from prompt2craft.pipeline.critics import critic_name
+
+            critic = f", critic={critic_name(self.critic)!r}, critic_rounds={self.critic_rounds}"
         return (
             f"Pipeline(backend={self.llm!r}, strategy={self.strategy!r}, samples={self.samples}, "
             f"select={self.select!r}, function_test={test}, scene={self.scene.name!r}, "
-            f"prompts={self.prompt_set!r})"
+            f"prompts={self.prompt_set!r}{critic})"
         )
 
     # ------------------------------------------------------------------ judging
@@ -381,10 +406,18 @@ class Pipeline:
         function: str | None = None,
         seed: int = 0,
         on_attempt: Callable[[Attempt], None] | None = None,
+        on_critic_round: Callable[[CriticRound], None] | None = None,
     ) -> CraftResult:
         """Generate a craft: see ``arun``. Works inside a running event loop too (Jupyter)."""
         return run_coroutine(
-            self.arun(category, image=image, function=function, seed=seed, on_attempt=on_attempt)
+            self.arun(
+                category,
+                image=image,
+                function=function,
+                seed=seed,
+                on_attempt=on_attempt,
+                on_critic_round=on_critic_round,
+            )
         )
 
     async def arun(
@@ -394,6 +427,7 @@ class Pipeline:
         function: str | None = None,
         seed: int = 0,
         on_attempt: Callable[[Attempt], None] | None = None,
+        on_critic_round: Callable[[CriticRound], None] | None = None,
     ) -> CraftResult:
         """Generate a craft for ``category`` from ``image``, re-prompting as the strategy says.
 
@@ -404,10 +438,17 @@ class Pipeline:
             function: The target function (default: the category's).
             seed: The run's seed: sent with each request (``LLMRequest.seed``; the offline
                 planner's variations and the cache key use it) and the physics tests' seed.
-            on_attempt: Called with each ``Attempt`` as it finishes (e.g. to print progress).
+            on_attempt: Called with each ``Attempt`` of the chains as it finishes (e.g. to
+                print progress); a critic's kept changes are attempts too, reported through
+                ``on_critic_round``.
+            on_critic_round: Called with each ``CriticRound`` as it finishes (from the worker
+                thread the critic runs on).
 
         Returns:
-            A ``CraftResult`` with every attempt; ``ok`` when one passed every stage.
+            A ``CraftResult`` with every attempt; ``ok`` when one passed every stage. With a
+            critic, the chosen passing craft is then improved for up to ``critic_rounds``
+            rounds: the rounds are ``result.critic``, a kept change is an attempt of its own
+            (``source == "critic"``) and the result's ``final`` craft.
 
         Raises:
             LLMError: the provider failed (authentication, unreachable, retries exhausted).
@@ -436,6 +477,30 @@ class Pipeline:
             on_attempt=on_attempt,
         )
         attempts, best = await chain.best_of(prompt, range(self.samples), self.select)
+        rounds: list[CriticRound] = []
+        if self.critic is not None and best is not None and best.ok:
+            from prompt2craft.pipeline.critics import critique
+
+            loop = asyncio.get_running_loop()
+
+            def complete_here(request: LLMRequest) -> LLMResponse:
+                # the critic runs on a worker thread: its requests go through this loop's gate
+                return asyncio.run_coroutine_threadsafe(complete(request), loop).result()
+
+            kept, rounds = await asyncio.to_thread(
+                critique,
+                self.critic,
+                self.critic_rounds,
+                best,
+                judge=judge,
+                seed=seed,
+                image=image,
+                category=chosen,
+                prompt=prompt,
+                complete=complete_here,
+                on_round=on_critic_round,
+            )
+            attempts.extend(kept)
         return CraftResult(
             category=chosen.name,
             function=function or chosen.function,
@@ -446,6 +511,7 @@ class Pipeline:
             seed=seed,
             config=self._config_or_empty(),
             wall_s=time.perf_counter() - start,
+            critic=tuple(rounds),
         )
 
     async def acomplete(self, request: LLMRequest) -> LLMResponse:
@@ -505,6 +571,27 @@ def _function_versions(value: Any) -> dict[str, str]:
             f'{{"hit": "hit.v2", "support": "support.v2"}}; got {value!r}'
         )
     return {function: function_tests.entry(name).name for function, name in value.items()}
+
+
+def _critic(value: Any, rounds: Any) -> tuple[Any, int]:
+    """The critic built once (None: none) and its rounds (0 without a critic)."""
+    if value is None:
+        if rounds is not None:
+            raise ConfigurationError(
+                f"critic_rounds={rounds!r} was given without a critic: give critic='silhouette' "
+                f"(or 'llm', or a registered critic) too, or leave critic_rounds out"
+            )
+        return None, 0
+    from prompt2craft.pipeline.critics import DEFAULT_CRITIC_ROUNDS, build_critic
+
+    if rounds is None:
+        rounds = DEFAULT_CRITIC_ROUNDS
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
+        raise ConfigurationError(
+            f"critic_rounds must be a whole number >= 1 (the most rounds the critic runs after a "
+            f"craft passed), got {rounds!r}"
+        )
+    return build_critic(value), rounds
 
 
 def _kernel(value: Any) -> Any:

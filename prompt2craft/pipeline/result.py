@@ -45,8 +45,13 @@ class Attempt(BaseModel):
         judge_s: Wall time of the stages (s).
         verdict: What the stages decided.
         source: ``"llm"`` for the model's answer, ``"repair"`` for a plan ``repair`` made from
-            the attempt before it (same prompt and response, no new request).
-        edits: The repair's edits, in words (empty for the model's own answers).
+            the attempt before it (same prompt and response, no new request), ``"critic"`` for
+            the craft of an accepted critic round (``CraftResult.critic``): it shares its
+            ``sample`` and ``index`` with the passing attempt it improves, and its ``response``
+            is that attempt's (an offline critic) or the critic's own request's (the ``llm``
+            critic: counted in its ``CriticRound``, not here).
+        edits: The repair's or the critic's edits, in words (empty for the model's own
+            answers).
     """
 
     model_config = ConfigDict(frozen=True)
@@ -58,7 +63,7 @@ class Attempt(BaseModel):
     response: LLMResponse
     judge_s: float = 0.0
     verdict: Verdict
-    source: Literal["llm", "repair"] = "llm"
+    source: Literal["llm", "repair", "critic"] = "llm"
     edits: tuple[str, ...] = ()
 
     @property
@@ -80,6 +85,12 @@ class Attempt(BaseModel):
     def line(self) -> str:
         """One line for a log: sample, attempt, verdict, timings."""
         cached = ", cached" if self.response.cached else ""
+        if self.source == "critic":
+            return (
+                f"sample {self.sample} attempt {self.number} improved by a critic with "
+                f"{len(self.edits)} edit(s): {self.verdict.summary()} "
+                f"[stages {self.judge_s:.2f} s]"
+            )
         if self.source == "repair":
             return (
                 f"sample {self.sample} attempt {self.number} repaired with "
@@ -91,6 +102,94 @@ class Attempt(BaseModel):
             f"{' (feedback)' if self.feedback_given else ''}: {self.verdict.summary()} "
             f"[llm {self.response.latency_s:.2f} s{cached}, stages {self.judge_s:.2f} s]"
         )
+
+
+CriticStop = Literal[
+    "no_image",
+    "no_mask",
+    "no_score",
+    "no_gain",
+    "rejected",
+    "max_candidates",
+    "budget_s",
+    "llm_error",
+]
+"""Why a critic round ended without its whole neighbourhood judged, or changed nothing:
+``no_image`` (the run had no photo), ``no_mask`` (no object outline could be found in it),
+``no_score`` (the passing craft's IoU could not be measured), ``no_gain`` (no candidate that
+passed every stage raised the IoU), ``rejected`` (the critic's proposal failed a stage or did
+not raise the IoU), ``max_candidates`` (the count bound: the same on every machine),
+``budget_s`` (the wall-clock safety cap fired: the round depends on the machine's speed) and
+``llm_error`` (the critic's request failed; the craft before it stands)."""
+
+
+class CriticRound(BaseModel):
+    """One round of a critic (``Pipeline(critic=...)``), run after a craft passed.
+
+    A round proposes changes of the current craft, judges each by every stage and keeps the
+    one with the highest silhouette IoU against the photo, only when it passes every stage and
+    raises the IoU (by more than the critic's ``min_gain``); the loop stops after a round that
+    changes nothing.
+
+    Attributes:
+        round: The round's number, from 1.
+        critic: The critic's registered name (``silhouette.v1``, ``llm.v1``) or class name.
+        iou_before: The current craft's IoU against the photo's object mask (0..1; None when
+            it could not be measured).
+        iou_after: The IoU of the craft after the round (``iou_before`` when nothing was kept).
+        accepted: True when the round changed the craft (it is then ``CraftResult.final``).
+        edits: The kept change, in words (empty when nothing was kept).
+        candidates: Candidate crafts judged (format and position at least).
+        requests: LLM requests made (the ``llm`` critic: one per round; cached ones included).
+        cost_usd: The known cost of those requests (US dollars; None when unknown or none).
+        usage: Token counts of those requests, summed.
+        wall_s: Wall time of the round (s).
+        stopped: Why the round ended or kept nothing (``CriticStop``); None when it judged
+            every candidate and kept the best.
+        note: What a person should know (why nothing could be judged, the failed stage of a
+            rejected proposal, the wall-clock cap).
+        view: The camera view the IoU was measured from (after the round), in words.
+        mask_source: Where the photo's object mask came from (``alpha``, ``border``, ``none``).
+    """
+
+    model_config = ConfigDict(frozen=True)
+
+    round: int
+    critic: str
+    iou_before: float | None = None
+    iou_after: float | None = None
+    accepted: bool = False
+    edits: tuple[str, ...] = ()
+    candidates: int = 0
+    requests: int = 0
+    cost_usd: float | None = None
+    usage: dict[str, int] = Field(default_factory=dict)
+    wall_s: float = 0.0
+    stopped: CriticStop | None = None
+    note: str = ""
+    view: str | None = None
+    mask_source: str | None = None
+
+    def line(self) -> str:
+        """One line for a log: the round, the IoU before and after, what was kept."""
+        before = _iou(self.iou_before)
+        if self.accepted:
+            head = f"IoU {before} -> {_iou(self.iou_after)}, kept {len(self.edits)} edit(s)"
+            if self.edits:
+                head += ": " + "; ".join(self.edits)
+        else:
+            head = f"IoU {before}, nothing kept ({self.stopped or 'no change'})"
+            if self.note:
+                head += f": {self.note}"
+        extra = f", {self.requests} request(s)" if self.requests else ""
+        return (
+            f"critic {self.critic} round {self.round}: {head} "
+            f"[{self.candidates} candidate(s){extra}, {self.wall_s:.2f} s]"
+        )
+
+
+def _iou(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
 
 
 class CraftResult(BaseModel):
@@ -112,6 +211,10 @@ class CraftResult(BaseModel):
         versions: After ``save``: the versions of Python and the engines of the process that
             saved it (``prompt2craft.versions.versions()``; a result saved again keeps the
             first ones); empty in a result saved before versions were recorded.
+        critic: The critic's rounds (``Pipeline(critic=...)``), in order; empty without a
+            critic (and then not written to ``attempts.json``, which reads as before). An
+            accepted round's craft is an attempt of its own (``source == "critic"``) and is
+            the result's ``final`` craft.
     """
 
     model_config = ConfigDict(frozen=True)
@@ -127,6 +230,7 @@ class CraftResult(BaseModel):
     wall_s: float = 0.0
     files: dict[str, str] = Field(default_factory=dict)
     versions: dict[str, str | None] = Field(default_factory=dict)
+    critic: tuple[CriticRound, ...] = ()
     attempt_numbering: Literal["from 1"] = "from 1"
     """How ``chosen`` counts attempts (saved, so ``load`` reads older files right)."""
     _views: _ViewCache = PrivateAttr(default_factory=lambda: _ViewCache())
@@ -139,9 +243,12 @@ class CraftResult(BaseModel):
         """The chosen attempt (see ``chosen``)."""
         if self.chosen is None:
             return None
-        # a repaired attempt shares its index with the answer it repaired, and passes
+        # a repaired attempt shares its index with the answer it repaired, and passes; so does
+        # a critic's: the latest passing one is the craft
         matches = [a for a in self.attempts if (a.sample, a.number) == tuple(self.chosen)]
-        return max(matches, key=lambda a: a.verdict.ok) if matches else None
+        if not matches:
+            return None
+        return max(enumerate(matches), key=lambda item: (item[1].verdict.ok, item[0]))[1]
 
     @property
     def verdict(self) -> Verdict | None:
@@ -163,20 +270,37 @@ class CraftResult(BaseModel):
 
     @property
     def requests(self) -> int:
-        """LLM requests made (cached answers included; repairs are not requests)."""
-        return sum(attempt.source == "llm" for attempt in self.attempts)
+        """LLM requests made (cached answers included; repairs are not requests), the
+        critic's included (``CriticRound.requests``)."""
+        made = sum(attempt.source == "llm" for attempt in self.attempts)
+        return made + sum(round.requests for round in self.critic)
+
+    @property
+    def critic_iou(self) -> tuple[float | None, float | None] | None:
+        """``(before, after)``: the silhouette IoU of the passing craft before the critic's
+        first round and after its last (None without critic rounds)."""
+        if not self.critic:
+            return None
+        return self.critic[0].iou_before, self.critic[-1].iou_after
 
     @property
     def cost_usd(self) -> float | None:
-        """Total known cost (None when no attempt's cost is known)."""
-        costs = [a.response.cost_usd for a in self.attempts if a.response.cost_usd is not None]
+        """Total known cost (None when no attempt's cost is known), the critic's requests
+        included (counted in their rounds, not in the critic's attempts)."""
+        costs = [
+            a.response.cost_usd
+            for a in self.attempts
+            if a.response.cost_usd is not None and a.source != "critic"
+        ]
+        costs += [round.cost_usd for round in self.critic if round.cost_usd is not None]
         return sum(costs) if costs else None
 
     def usage(self) -> dict[str, int]:
-        """Token counts summed over the attempts."""
+        """Token counts summed over the attempts (and the critic's requests)."""
         total: dict[str, int] = {}
-        for attempt in self.attempts:
-            for key, value in attempt.response.usage.items():
+        counted = [a.response.usage for a in self.attempts if a.source != "critic"]
+        for usage in [*counted, *(round.usage for round in self.critic)]:
+            for key, value in usage.items():
                 total[key] = total.get(key, 0) + int(value)
         return total
 
@@ -189,6 +313,7 @@ class CraftResult(BaseModel):
         )
         lines = [head]
         lines += [f"  {attempt.line()}" for attempt in self.attempts]
+        lines += [f"  {round.line()}" for round in self.critic]
         if self.cost_usd is not None:
             lines.append(f"  cost: ${self.cost_usd:.4f}")
         return "\n".join(lines)
@@ -287,12 +412,13 @@ class CraftResult(BaseModel):
             for a in self.attempts
         )
         verdict = "ok" if self.ok else "no craft passed every stage"
+        critic = "".join(f"<br/><i>{html.escape(r.line())}</i>" for r in self.critic)
         return (
             f"<div>{picture}<b>{html.escape(self.category)}</b> "
             f"({html.escape(self.function)}): {verdict}, {self.requests} attempt(s), "
             f"{self.wall_s:.2f} s"
             "<table><tr><th>sample</th><th>attempt</th><th>result</th><th>stage</th>"
-            f"<th>codes</th><th>LLM s</th><th>cached</th></tr>{rows}</table></div>"
+            f"<th>codes</th><th>LLM s</th><th>cached</th></tr>{rows}</table>{critic}</div>"
         )
 
     def _placed(self, what: str) -> Assembly:
@@ -479,11 +605,13 @@ def _redacted_json(result: CraftResult) -> str:
     answers' ``text`` only of known keys (it is what the stages judged)."""
     from prompt2craft.llm.redact import redact_data
 
-    data = result.model_dump(mode="json")
+    # a result without critic rounds is written as before critics existed (byte for byte)
+    exclude = None if result.critic else {"critic"}
+    data = result.model_dump(mode="json", exclude=exclude)
     cleaned = redact_data(data, answers=("text",))
     if cleaned == data:
-        return result.model_dump_json(indent=1)
-    return type(result).model_validate(cleaned).model_dump_json(indent=1)
+        return result.model_dump_json(indent=1, exclude=exclude)
+    return type(result).model_validate(cleaned).model_dump_json(indent=1, exclude=exclude)
 
 
 def redact_messages(messages: Any) -> list[dict[str, Any]]:

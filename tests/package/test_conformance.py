@@ -25,6 +25,7 @@ REGISTRY_NAMES = (
     "validators",
     "function_tests",
     "strategies",
+    "critics",
     "categories",
     "part_generators",
 )
@@ -221,3 +222,12 @@ def test_strategy_stops_within_its_budget(name: str) -> None:
         history.append(Turn(following, "no plan here", failed))
         assert len(history) <= strategy.max_attempts() <= 10
     assert p2c.to_config(strategy)["type"] == p2c.strategies.entry(name).name
+
+
+@pytest.mark.parametrize("name", entries(p2c.critics))
+def test_critic_builds_from_its_name_and_its_config(name: str) -> None:
+    critic = p2c.critics.build(name)
+    assert isinstance(critic, p2c.Critic)
+    spec = p2c.to_config(critic)
+    assert spec["type"] == p2c.critics.entry(name).name
+    assert p2c.to_config(p2c.critics.build(spec)) == spec

@@ -87,7 +87,7 @@ def test_the_type_checking_block_imports_exactly_the_facade() -> None:
 
 
 def test_the_facade_is_small_sorted_and_listed_by_dir() -> None:
-    assert 40 <= len(p2c.__all__) <= 60
+    assert 40 <= len(p2c.__all__) <= 70
     assert p2c.__all__ == ["__version__", *sorted(p2c._EXPORTS)]
     assert dir(p2c) == sorted(p2c.__all__)
     assert not set(p2c._EXPORTS) & set(p2c._DEPRECATED)

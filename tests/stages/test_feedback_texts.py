@@ -592,7 +592,10 @@ def test_every_documented_code_is_triggered_or_excluded() -> None:
 CODE_SHAPE = re.compile(r"(format|position|physics|llm)\.[a-z_<>][a-z0-9_.<>]*[a-z0-9_>]")
 """A failure code: ``<stage>.<reason>``, an f-string's ``{…}`` written ``<name>``."""
 
-NOT_CODES = {"format.txt": "the format prompt's resource file (prompt/build.py)"}
+NOT_CODES = {
+    "format.txt": "the format prompt's resource file (prompt/build.py)",
+    "llm.v1": "the llm critic's registered name (pipeline/critics.py)",
+}
 """Strings in prompt2craft/ shaped like a code that are not one, with what they are."""
 
 
