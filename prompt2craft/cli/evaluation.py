@@ -81,6 +81,8 @@ def _sweep_options(args: argparse.Namespace) -> dict[str, Any]:
         **backend_options(args),
         "strategies": args.strategy or (),
         "prompts": args.prompts or (),
+        "critics": args.critic or (),
+        "critic_rounds": args.critic_rounds,
         "draws": args.draws,
         "concurrency": args.concurrency,
         "limit": args.limit,

@@ -454,6 +454,23 @@ def build_parser() -> argparse.ArgumentParser:
             "--prompts paper: columns resample and resample@paper); default: the config's"
         ),
     )
+    evaluate.add_argument(
+        "--critic",
+        action="append",
+        metavar="NAME",
+        help=(
+            "after a trial's craft passes, an offline critic makes it look more like the photo "
+            "(silhouette, or a registered critic that asks no LLM); none for without; repeat to "
+            "compare in one run (--critic none --critic silhouette: columns resample and "
+            "resample~silhouette, sharing every request); default: the config's"
+        ),
+    )
+    evaluate.add_argument(
+        "--critic-rounds",
+        type=positive,
+        metavar="N",
+        help="the most critic rounds (default 3; needs --critic or a config's critic)",
+    )
     evaluate.add_argument("--samples", type=positive, metavar="N", help=SAMPLES_HELP)
     evaluate.add_argument(
         "--draws",

@@ -47,8 +47,17 @@ if TYPE_CHECKING:
     from prompt2craft.prompt.build import Prompt
     from prompt2craft.stages.judge import Judge
 
-CHAIN_SETTINGS = ("strategy", "samples", "select", "concurrency", "cache")
-"""Pipeline settings that do not change what one request gets or how it is judged."""
+CHAIN_SETTINGS = (
+    "strategy",
+    "samples",
+    "select",
+    "concurrency",
+    "cache",
+    "critic",
+    "critic_rounds",
+)
+"""Pipeline settings that do not change what one request gets or how it is judged (a critic
+runs after a craft passed: ``resample`` and ``resample~silhouette`` share every request)."""
 
 
 def trial_seed(seed: int, sample: Sample) -> int:
@@ -179,6 +188,7 @@ class Driver:
         self.inflight: dict[str, _Shared] = {}
         self.orphans: set[asyncio.Task[dict[str, Any]]] = set()
         self.repairs: dict[str, dict[str, Any]] = {}
+        self.critiques: dict[str, dict[str, Any]] = {}
         self.verdicts: dict[str, Verdict] = {}
         self.tally = Tally(max_cost=self.max_cost, limit=self.limit)
         self.spend = Spend()  # every answer of the log, earlier sessions' included
@@ -251,12 +261,15 @@ class Driver:
                 self.unjudged[key] = answer
         self.spend = spend(records)
         self.repairs = latest(records, "repair")
+        self.critiques = {
+            k: r for k, r in latest(records, "critic").items() if "internal_error" not in r
+        }
         self.trials = {  # internal and input errors are tried again
             k: r
             for k, r in latest(records, "trial").items()
             if r.get("status") not in ("error", "input_error")
         }
-        self.logged = set(self.attempts) | set(self.repairs)  # from earlier calls
+        self.logged = set(self.attempts) | set(self.repairs) | set(self.critiques)  # earlier
         log.session()
         return log
 
@@ -500,6 +513,13 @@ class Driver:
             last = best.sample if best is not None else last
             if best is not None and best.ok:
                 status, source = "ok", best.source
+        critique = None
+        if status == "ok" and pipe.critic is not None and best is not None:
+            critique = await self._critic(trial, best, trial.keys[last][-1])
+            if "internal_error" in critique:  # ours, never a verdict: the trial is tried again
+                status, error = "error", critique["internal_error"]
+            elif "verdict" in critique:  # a change was kept: the trial's craft is the critic's
+                trial.keys[last].append(critique["key"])
         # the keys of every chain, the chain of the trial's result last (with samples=1: the
         # chain's attempts in order, a successful repair's key last; the report reads the
         # first and the last key)
@@ -521,6 +541,15 @@ class Driver:
             trial_record["chains"] = [trial.keys.get(s, []) for s in chains]  # by sample index
         if repair_step(pipe.strategy) is not None:
             trial_record["repairs"] = trial.repairs
+        if critique is not None and "internal_error" not in critique:
+            rounds = critique["rounds"]
+            trial_record["critic"] = {
+                "key": critique["key"],
+                "rounds": len(rounds),
+                "kept": sum(bool(r["accepted"]) for r in rounds),
+                "iou_before": rounds[0]["iou_before"] if rounds else None,
+                "iou_after": rounds[-1]["iou_after"] if rounds else None,
+            }
         if error is not None:
             trial_record["error"] = error
         self.log.write(trial_record)
@@ -765,6 +794,57 @@ class Driver:
             record["verdict"] = verdict  # the repaired craft's (the plan is in it)
         self.log.write(record)
         self.repairs[rkey] = record
+        return record
+
+    async def _critic(self, trial: _Trial, best: Attempt, akey: str) -> dict[str, Any]:
+        """The critic's rounds on the trial's passing craft (``akey``'s): logged, shared (the
+        same craft, critic and rounds: one search) or run on the executor now."""
+        config = self.configs[trial.name]
+        ckey = f"{akey}:critic:{_digest([config['critic'], config['critic_rounds']])}"
+        return await self._once(
+            ckey, self.critiques, functools.partial(self._critique, ckey, akey, trial, best)
+        )
+
+    async def _critique(self, ckey: str, akey: str, trial: _Trial, best: Attempt) -> dict[str, Any]:
+        from prompt2craft.model.category import get_category
+
+        pipe = self.named[trial.name]
+        sample = trial.sample
+        loop = asyncio.get_running_loop()
+        try:
+            text = await loop.run_in_executor(
+                self.executor,
+                executors._critic_job,
+                pipe.critic,
+                pipe.critic_rounds,
+                best,
+                trial.judge,
+                trial.seed,
+                str(sample.image),
+                get_category(sample.category),  # resolved here: a notebook's own category too
+            )
+        except InternalError as error:  # no rounds: not logged, a resume runs the critic again
+            failed = {"type": "critic", "key": ckey, "internal_error": _internal_record(error)}
+            self.critiques[ckey] = failed
+            return failed
+        found = json.loads(text)
+        record: dict[str, Any] = {
+            "type": "critic",
+            "key": ckey,
+            "attempt": akey,
+            "sample": sample.id,
+            "category": sample.category,
+            "draw": trial.draw,
+            "seed": trial.seed,
+            "critic": self.configs[trial.name]["critic"],
+            "rounds": found["rounds"],
+        }
+        if found["attempts"]:  # the last kept change's craft (the plan is in its verdict)
+            final = found["attempts"][-1]
+            record["verdict"] = final["verdict"]
+            record["edits"] = final["edits"]
+        self.log.write(record)
+        self.critiques[ckey] = record
         return record
 
     async def _pace(self) -> None:

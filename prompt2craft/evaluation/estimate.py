@@ -417,7 +417,7 @@ def estimate_sweep(
         "requests at least: first attempts only (shared between pipelines as the driver "
         "shares them); at most: every re-prompt too (feedback re-prompts counted per pipeline)",
         "not taken into account: an answer cache, a resumed run log, the backend's retries; "
-        "wall time excludes judging and repair searches",
+        "wall time excludes judging, repair searches and critic rounds",
     ]
     if cost_min is None:
         notes.append(

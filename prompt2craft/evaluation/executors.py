@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from prompt2craft.errors import ConfigurationError
 
 if TYPE_CHECKING:
+    from prompt2craft.model.category import Category
     from prompt2craft.stages.judge import Judge
 
 T = TypeVar("T")
@@ -132,6 +133,38 @@ def _repair_job(judge: Judge, answer: str, seed: int, options: dict[str, Any]) -
     from prompt2craft.pipeline.repair import repair
 
     return repair(answer, judge=judge, seed=seed, **options).model_dump_json()
+
+
+def _critic_job(
+    critic: Any,
+    rounds: int,
+    attempt: Any,
+    judge: Judge,
+    seed: int,
+    image: str,
+    category: Category,
+) -> str:
+    """Run on the executor: an offline critic's rounds on one passing attempt, as JSON
+    (``{"attempts": [...], "rounds": [...]}``: the kept changes and every round)."""
+    import json
+
+    from prompt2craft.pipeline.critics import critique
+
+    kept, records = critique(
+        critic,
+        rounds,
+        attempt,
+        judge=judge,
+        seed=seed,
+        image=image,
+        category=category,
+    )
+    return json.dumps(
+        {
+            "attempts": [a.model_dump(mode="json", exclude={"messages"}) for a in kept],
+            "rounds": [r.model_dump(mode="json") for r in records],
+        }
+    )
 
 
 PROMPT_THREADS = 2

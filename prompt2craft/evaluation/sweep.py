@@ -158,10 +158,19 @@ def strategy_name(pipe: Pipeline) -> str:
 
 
 def pipeline_name(pipe: Pipeline) -> str:
-    """A pipeline's name in a sweep's tables: ``strategy_name``, and ``@<prompt set>`` when it
-    does not use the default prompts (``resample@paper``), so one sweep can run both sets."""
+    """A pipeline's name in a sweep's tables: ``strategy_name``, ``@<prompt set>`` when it
+    does not use the default prompts (``resample@paper``), and ``~<critic>`` when a critic runs
+    after its craft passed (``resample~silhouette``), so one sweep can compare them."""
     name = strategy_name(pipe)
-    return name if pipe.prompt_set == "default" else f"{name}@{pipe.prompt_set}"
+    if pipe.prompt_set != "default":
+        name = f"{name}@{pipe.prompt_set}"
+    if pipe.critic is not None:
+        from prompt2craft.pipeline.critics import critic_name
+
+        critic = critic_name(pipe.critic)  # silhouette.v1 -> silhouette
+        base, _, version = critic.rpartition(".")
+        name = f"{name}~{base if base and version.startswith('v') else critic}"
+    return name
 
 
 def _spec_name(spec: Mapping[str, Any]) -> str:
@@ -329,11 +338,15 @@ def _named(pipelines: Any) -> dict[str, Pipeline]:
             raise ConfigurationError(f"{name!r} is a {type(pipe).__name__}, not a Pipeline")
         if not name or "/" in name or ":" in name:
             raise ConfigurationError(f"bad pipeline name {name!r} (no '/' or ':')")
-        if getattr(pipe, "critic", None) is not None:  # never silently a sweep without it
+        if pipe.critic is not None and getattr(pipe.critic, "asks_llm", False):
+            from prompt2craft.pipeline.critics import critic_name
+
             raise ConfigurationError(
-                f"pipeline {name!r} has a critic ({pipe.critic!r}); sweeps do not run critics "
-                f"yet: sweep pipe.replace(critic=None), or run the critic per image with "
-                f"Pipeline.run"
+                f"pipeline {name!r} has a critic that asks the LLM "
+                f"({critic_name(pipe.critic)}); sweeps run "
+                f"offline critics only (e.g. critic='silhouette'): the requests of an LLM critic "
+                f"are not yet logged, shared and budgeted like attempts. Run it per image with "
+                f"Pipeline.run, or sweep pipe.replace(critic='silhouette')"
             )
     return named
 
@@ -355,6 +368,8 @@ def evaluate(
     structured_output: str | None = None,
     strategies: Sequence[str] = (),
     prompts: Sequence[str] = (),
+    critics: Sequence[str | None] = (),
+    critic_rounds: int | None = None,
     draws: int = 1,
     samples: int | None = None,
     **options: Any,
@@ -362,7 +377,10 @@ def evaluate(
     """``sweep`` with pipelines made from a config file and the backend options (the CLI's
     ``evaluate``): one pipeline per strategy (default: the paper's four) and prompt set
     (``prompts``: names such as ``("default", "paper")`` or folders; default: the config's, a
-    set other than ``"default"`` naming its pipelines ``resample@paper``); the backend options mean
+    set other than ``"default"`` naming its pipelines ``resample@paper``) and critic (``critics``:
+    names such as ``(None, "silhouette")``, ``None`` or ``"none"`` for none, to compare with and
+    without in one table: ``resample`` and ``resample~silhouette``; default: the config's;
+    ``critic_rounds`` for each); the backend options mean
     what they mean for ``generate`` (``llm.spec.backend_spec``); ``draws`` (independent draws
     per image) and ``options`` go to ``sweep``; ``samples`` sets every pipeline's best of N
     (None: the config's, or 1). ``prompt2craft.evaluation.estimate.estimate_evaluate`` takes
@@ -381,6 +399,8 @@ def evaluate(
         structured_output=structured_output,
         strategies=strategies,
         prompts=prompts,
+        critics=critics,
+        critic_rounds=critic_rounds,
         samples=samples,
     )
     return sweep(pipes, dataset, out=out, draws=draws, **options)
@@ -391,12 +411,15 @@ def evaluation_pipelines(
     config: str | os.PathLike[str] | None = None,
     strategies: Sequence[str] = (),
     prompts: Sequence[str] = (),
+    critics: Sequence[str | None] = (),
+    critic_rounds: int | None = None,
     samples: int | None = None,
     **backend_options: Any,
 ) -> list[Pipeline]:
     """The pipelines of ``evaluate``: the config's (or the default) pipeline with the backend
     options (``llm``, ``backend``, ``responses``, ...: ``llm.spec.backend_spec``), one per prompt
-    set and strategy (default: the paper's four), ``samples`` each (None: the config's)."""
+    set, critic (``None``/``"none"``: without) and strategy (default: the paper's four),
+    ``samples`` each (None: the config's) and ``critic_rounds`` (None: the config's, else 3)."""
     from prompt2craft.llm.spec import backend_spec
     from prompt2craft.pipeline.pipeline import Pipeline
 
@@ -410,4 +433,19 @@ def evaluation_pipelines(
         base = base.replace(samples=samples)
     names = list(strategies) or list(PAPER_STRATEGIES)
     bases = [base.replace(prompts=chosen) for chosen in dict.fromkeys(prompts)] or [base]
+    if critic_rounds is not None and not critics and base.critic is None:
+        raise ConfigurationError(
+            "critic_rounds (--critic-rounds) needs a critic: give critics (--critic silhouette)"
+        )
+    if critics:
+        chosen = [None if c in (None, "none") else c for c in dict.fromkeys(critics)]
+        bases = [_with_critic(one, critic, critic_rounds) for one in bases for critic in chosen]
+    elif critic_rounds is not None:
+        bases = [one.replace(critic_rounds=critic_rounds) for one in bases]
     return [one.replace(strategy=name) for one in bases for name in names]
+
+
+def _with_critic(pipe: Pipeline, critic: str | None, rounds: int | None) -> Pipeline:
+    if critic is None:
+        return pipe.replace(critic=None)
+    return pipe.replace(critic=critic, critic_rounds=rounds or pipe.critic_rounds or None)

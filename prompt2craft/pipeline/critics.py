@@ -317,6 +317,9 @@ class Critic(Component):
     max_candidates: int | None = None
     budget_s: float | None = DEFAULT_CRITIC_BUDGET_S
     min_gain: float = DEFAULT_MIN_GAIN
+    asks_llm: bool = False
+    """True for a critic whose ``propose`` makes LLM requests (``context.complete``): sweeps run
+    only critics that do not (their requests would escape the run log's accounting)."""
 
     def propose(self, craft: CriticCraft, context: CriticContext) -> Iterable[Any]:
         """The candidates of one round, best guesses first: ``Candidate``\\ s, or plans, paper
@@ -349,8 +352,8 @@ class Critic(Component):
         started from the current craft's view (``near=``: a candidate differs from it by one
         change, so its best view is close; about ten times faster than the full search);
         otherwise ``measure``. A candidate whose quick IoU beats the current craft's is then
-        measured in full (``measure``: the best of both is kept), so every IoU a round records
-        is the full search's or better."""
+        measured in full (``measure``) and judged by that, so every IoU a round records is the
+        one ``image_similarity`` gives the craft."""
         if not self._quick(current):
             return self.measure(assembly, mask)
         from prompt2craft.pipeline.image_similarity import fit_view
@@ -431,9 +434,7 @@ class Critic(Component):
                 continue
             measured = self.screen(verdict.assembly, context.mask, craft.measured)
             if measured.iou is not None and measured.iou > floor and self._quick(craft.measured):
-                full = self.measure(verdict.assembly, context.mask)  # the whole view search
-                if full.iou is not None and full.iou >= measured.iou:
-                    measured = full
+                measured = self.measure(verdict.assembly, context.mask)  # the whole view search
             if measured.iou is None or measured.iou <= floor:
                 if candidate.response is not None:
                     notes.append(_not_better(measured, craft.iou, self.min_gain))
@@ -849,6 +850,8 @@ class LLMCritic(Critic):
     """
 
     max_candidates = 1
+
+    asks_llm = True
 
     def __init__(
         self,

@@ -93,9 +93,9 @@ def test_pipeline_options_are_checked_and_kept_in_its_config() -> None:
         p2c.Pipeline(critic="silhouette", critic_rounds=0)
 
 
-def test_a_sweep_refuses_a_pipeline_with_a_critic(tmp_path: Path) -> None:
-    with pytest.raises(ConfigurationError, match="sweeps do not run critics yet"):
-        p2c.sweep(p2c.Pipeline(critic="silhouette"), [], out=tmp_path / "run")
+def test_a_sweep_refuses_a_critic_that_asks_the_llm(tmp_path: Path) -> None:
+    with pytest.raises(ConfigurationError, match="sweeps run offline critics only"):
+        p2c.sweep(p2c.Pipeline(critic="llm"), [], out=tmp_path / "run")
 
 
 # ----------------------------------------------------------------------------- silhouette
@@ -147,7 +147,7 @@ def test_candidates_are_screened_near_the_view_and_kept_ones_measured_in_full(
     mask = image_similarity.object_mask(photo)
     full = real(result.assembly, mask).iou
     assert full is not None and kept.iou_after is not None
-    assert kept.iou_after >= full - 1e-4  # what a round records: the full search's IoU or more
+    assert kept.iou_after == pytest.approx(full, abs=1e-4)  # what image_similarity gives
 
 
 def test_a_critic_run_is_deterministic(improved: CraftResult, photo: Path) -> None:
