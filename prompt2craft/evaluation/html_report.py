@@ -125,6 +125,12 @@ def page(
         _table(result.table3),
         _figure("failures.png", "Failures per stage", folder),
     ]
+    if result.critic is not None:
+        sections += [
+            "<h2>Critic: likeness to the photo</h2>",
+            f"<p>{_e(result.critic.attrs.get('about', ''))}</p>",
+            _table(result.critic, digits=3),
+        ]
     if result.costs is not None:
         sections += ["<h2>Cost and tokens per success</h2>", _costs(result.costs)]
     if result.notes:

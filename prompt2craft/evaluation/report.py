@@ -98,6 +98,11 @@ class Report:
         repairs: The run's successful repair searches counted by edit kind
             (``pipeline.repair.repairs_by_kind``: a repair counts once per kind it used;
             ``drop_part``: the repairs that deleted a part); empty without repairs.
+        critic: Per pipeline with a critic (``resample~silhouette``) and category: its passing
+            trials the critic ran on (``n``), the share (%) where it kept a change, and the
+            mean silhouette IoU against the photo before and after (``Average``: the mean over
+            classes); None without critics. Table I shows whether success changed: a critic
+            never makes a passing craft fail.
     """
 
     trials: pandas.DataFrame
@@ -113,6 +118,7 @@ class Report:
     costs: pandas.DataFrame | None = None
     records: list[dict[str, Any]] = field(default_factory=list, repr=False)
     repairs: dict[str, int] = field(default_factory=dict)
+    critic: pandas.DataFrame | None = None
 
     def overall(self, pooled: bool = False) -> dict[str, float]:
         """Table I's aggregate success rate (%) per pipeline: the paper's mean of the per-class
@@ -148,6 +154,8 @@ class Report:
             tables["table2"] = self.table2
         if self.costs is not None:
             tables["costs"] = self.costs
+        if self.critic is not None:
+            tables["critic"] = self.critic
         written: dict[str, Path] = {}
         for name, frame in sorted(tables.items()):
             text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
@@ -225,12 +233,23 @@ class Report:
                 *on_top,
                 "Successful crafts of the best pipeline against the reference meshes; each mesh "
                 "normalised independently (centred, longest bounding-box side 2); "
-                f"{self.similarity_points} surface samples per mesh; F-score at 0.1. "
+                f"{self.similarity_points} surface samples per mesh; F-score at 0.1; `iou`: "
+                "the craft's silhouette IoU against the row's photo (no mesh needed; "
+                "`docs/critic.md`; empty when the photo gives no object mask). "
                 "`baseline *` "
                 "(when the dataset gives part meshes): the mesh-fitting baseline's placed crafts. "
                 f"`{AVERAGE}` (the paper's): the mean over classes.",
                 "",
                 _markdown_table(self.table2, digits=4),
+                "",
+            ]
+        if self.critic is not None:
+            parts += [
+                "## Critic: likeness to the photo",
+                "",
+                CRITIC_NOTE,
+                "",
+                _markdown_table(self.critic, digits=3),
                 "",
             ]
         if self.costs is not None:
@@ -284,6 +303,7 @@ def report(
     header = records[0]
     names = _ordered(header["names"])
     attempts = {**latest(records, "attempt"), **latest(records, "repair")}
+    attempts.update(latest(records, "critic"))  # a trial's craft after its critic's change
     trials = latest(records, "trial")
     rows = []
     for trial in trials.values():
@@ -353,6 +373,7 @@ def report(
     categories = sorted(frame["category"].unique())  # also those whose trials all errored
     table1 = _table1(judged, names, _repairing(trials.values()), categories)
     table3 = _table3(judged, names, categories)
+    critic = _critic_table(judged, list(trials.values()), names)
     costs = _costs(list(trials.values()), names, attempts)
     for table in (table1, table2, table3):
         if table is not None and note:
@@ -382,6 +403,7 @@ def report(
         costs=costs,
         records=records,
         repairs=repairs_by_kind(records),
+        critic=critic,
     )
 
 
@@ -673,6 +695,71 @@ def _table3(
     return pandas.DataFrame(rows, columns=columns)
 
 
+CRITIC_NOTE = (
+    "The passing trials of each pipeline with a critic: `n` the trials it ran on, `kept %` "
+    "those where it kept a change (a change passes every stage and raises the IoU), `IoU "
+    "before` / `IoU after` the mean silhouette IoU of the craft against the photo's object "
+    "mask before and after its rounds (`docs/critic.md`; trials whose photo gave no mask are "
+    "left out of the means). `Average`: the mean over classes."
+)
+
+
+def _critic_table(
+    judged: pandas.DataFrame, trials: list[dict[str, Any]], names: list[str]
+) -> pandas.DataFrame | None:
+    """The ``critic`` table of ``Report`` (None when no trial ran a critic)."""
+    import pandas
+
+    counted = set(zip(judged["name"], judged["sample"], judged["draw"], strict=True))
+    rows = [
+        {
+            "pipeline": trial["name"],
+            "category": trial["category"],
+            "kept": 100.0 * bool(trial["critic"]["kept"]),
+            "iou_before": trial["critic"]["iou_before"],
+            "iou_after": trial["critic"]["iou_after"],
+        }
+        for trial in trials
+        if trial.get("critic") and (trial["name"], trial["sample"], trial["draw"]) in counted
+    ]
+    if not rows:
+        return None
+    data = pandas.DataFrame(rows)
+    order = {name: i for i, name in enumerate(names)}
+    data["iou_before"] = pandas.to_numeric(data["iou_before"], errors="coerce")
+    data["iou_after"] = pandas.to_numeric(data["iou_after"], errors="coerce")
+    table = (
+        data.groupby(["pipeline", "category"], sort=True)
+        .agg(
+            n=("kept", "size"),
+            **{"kept %": ("kept", "mean")},
+            **{"IoU before": ("iou_before", "mean"), "IoU after": ("iou_after", "mean")},
+        )
+        .reset_index()
+    )
+    averages = []
+    for pipeline, group in table.groupby("pipeline", sort=False):
+        averages.append(
+            {
+                "pipeline": pipeline,
+                "category": AVERAGE,
+                "n": int(group["n"].sum()),
+                "kept %": _mean_of(list(group["kept %"])),
+                "IoU before": _mean_of(list(group["IoU before"])),
+                "IoU after": _mean_of(list(group["IoU after"])),
+            }
+        )
+    table = pandas.concat([table, pandas.DataFrame(averages)], ignore_index=True)
+    table["_order"] = table["pipeline"].map(order)
+    table["_average"] = table["category"] == AVERAGE
+    table = table.sort_values(["_order", "_average", "category"]).drop(
+        columns=["_order", "_average"]
+    )
+    table = table.reset_index(drop=True)
+    table.attrs["about"] = CRITIC_NOTE  # what report.html says above it
+    return table
+
+
 def _table2(
     frame: pandas.DataFrame,
     names: list[str],
@@ -690,7 +777,8 @@ def _table2(
     rates = {n: frame[frame["name"] == n]["ok"].mean() for n in names}
     best = max(names, key=lambda n: (rates[n], -names.index(n)))
     chosen = frame[(frame["name"] == best) & frame["ok"] & frame["sample"].isin(references)]
-    metrics = ["chamfer", "hausdorff", "fscore"]
+    metrics = ["chamfer", "hausdorff", "fscore", "iou"]
+    images = {s["id"]: s.get("image") for s in samples}
     ours = []
     for row in chosen.itertuples():
         record = attempts.get(row.last_key)
@@ -705,7 +793,8 @@ def _table2(
             n_points=points,
             **reference_options(next(s for s in samples if s["id"] == row.sample)),
         )
-        ours.append({"category": row.category, **{m: getattr(result, m) for m in metrics}})
+        found = {m: getattr(result, m) for m in metrics[:3]}
+        ours.append({"category": row.category, **found, "iou": _photo_iou(verdict, images, row)})
     table = _mean_by_category(ours, metrics)
     table.insert(1, "pipeline", best)
     with_parts = [s for s in samples if s.get("reference") and s.get("parts")]
@@ -724,7 +813,11 @@ def _table2(
                 **reference_options(sample),
             )
             theirs.append(
-                {"category": sample["category"], **{m: getattr(result, m) for m in metrics}}
+                {
+                    "category": sample["category"],
+                    **{m: getattr(result, m) for m in metrics[:3]},
+                    "iou": _iou_of(made.verdict.assembly, sample.get("image")),
+                }
             )
         other = _mean_by_category(theirs, metrics)
         other.columns = ["category", *[f"baseline {c}" for c in other.columns[1:]]]
@@ -735,6 +828,25 @@ def _table2(
     table = _with_average(table.reset_index(drop=True), best)
     table["normalization"] = "longest_side_2"
     return table.reset_index(drop=True)
+
+
+def _photo_iou(verdict: Any, images: dict[str, Any], row: Any) -> float:
+    return _iou_of(verdict.assembly, images.get(row.sample))
+
+
+def _iou_of(assembly: Any, image: Any) -> float:
+    """The craft's silhouette IoU against its row's photo (``image_similarity``), NaN when the
+    photo cannot be read any more or gives no object mask."""
+    from prompt2craft.errors import ConfigurationError, ImageError
+    from prompt2craft.pipeline.image_similarity import image_similarity
+
+    if not image:
+        return float("nan")
+    try:
+        iou = image_similarity(assembly, image).iou
+    except (ImageError, ConfigurationError, OSError):
+        return float("nan")
+    return float("nan") if iou is None else float(iou)
 
 
 def _with_average(table: pandas.DataFrame, best: str) -> pandas.DataFrame:

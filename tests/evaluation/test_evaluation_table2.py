@@ -64,12 +64,12 @@ def test_table2_against_the_templates_own_exteriors_is_near_perfect(tmp_path: Pa
     table = tables.table2.set_index("category")
     ok = tables.trials.groupby("category")["ok"].sum()
     assert list(tables.table2.columns) == [
-        "category", "pipeline", "n", "chamfer", "hausdorff", "fscore", "normalization"
+        "category", "pipeline", "n", "chamfer", "hausdorff", "fscore", "iou", "normalization"
     ]  # fmt: skip
     assert ok.to_dict() == {"table": 1, "truck": 1}  # the offline planner at T=0: the templates
     assert list(table.index) == [*CATEGORIES, AVERAGE]  # the paper's Average row last
     average = table.loc[AVERAGE]
-    for metric in ("chamfer", "hausdorff", "fscore"):  # the mean over classes
+    for metric in ("chamfer", "hausdorff", "fscore", "iou"):  # the mean over classes
         assert average[metric] == pytest.approx(table.loc[list(CATEGORIES), metric].mean())
     assert average["n"] == 2 and average["pipeline"] == "resample"
     for _, row in table.iterrows():
@@ -82,6 +82,8 @@ def test_table2_against_the_templates_own_exteriors_is_near_perfect(tmp_path: Pa
         assert 0.02 < row["chamfer"] < 0.06, row
         assert row["hausdorff"] < 0.1, row
         assert row["fscore"] == 1.0, row
+        # the template against the row's example photo, a perspective render of it
+        assert 0.6 < row["iou"] < 0.98, row
     first = written(run, tmp_path / "a")
     again = written(run, tmp_path / "b")
     assert "table2.csv" in first and first == again  # rerunning the report: byte-identical
@@ -94,8 +96,9 @@ def test_table2_baseline_column_from_part_meshes(tmp_path: Path) -> None:
     tables = report(run, similarity_points=POINTS)
     assert tables.table2 is not None
     columns = list(tables.table2.columns)
-    assert columns[-5:] == [
-        "baseline n", "baseline chamfer", "baseline hausdorff", "baseline fscore", "normalization"
+    assert columns[-6:] == [
+        "baseline n", "baseline chamfer", "baseline hausdorff", "baseline fscore",
+        "baseline iou", "normalization",
     ]  # fmt: skip
     table = tables.table2.set_index("category")
     assert list(table.index) == [*CATEGORIES, AVERAGE]
@@ -113,7 +116,9 @@ def test_table2_baseline_column_from_part_meshes(tmp_path: Path) -> None:
     first = written(run, tmp_path / "a")
     assert first == written(run, tmp_path / "b")
     header = first["table2.csv"].decode().splitlines()[0]
-    assert header.startswith("category,pipeline,n,chamfer,hausdorff,fscore,baseline n,")
+    assert header.startswith("category,pipeline,n,chamfer,hausdorff,fscore,iou,baseline n,")
+    # the baseline rebuilds the template from its part mesh: the same likeness to the photo
+    assert table.loc["table", "baseline iou"] == pytest.approx(table.loc["table", "iou"], abs=0.05)
 
 
 def test_parts_column_is_checked_and_optional_in_records(tmp_path: Path) -> None:
