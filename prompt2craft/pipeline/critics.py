@@ -1035,45 +1035,36 @@ def critique(
             on_round(entry)
 
     start = time.perf_counter()
-    if image is None:
+
+    def unjudged(stopped: CriticStop, note: str, source: str | None = None) -> None:
+        """The one round of a run that cannot judge the likeness: why, nothing changed."""
         record(
             CriticRound(
                 round=1,
                 critic=name,
-                stopped="no_image",
+                stopped=stopped,
+                mask_source=source,
+                note=note,
                 wall_s=time.perf_counter() - start,
-                note="the run has no photo to compare the craft with: give run(..., image=...)",
             )
+        )
+
+    if image is None:
+        unjudged(
+            "no_image", "the run has no photo to compare the craft with: give run(..., image=...)"
         )
         return [], records
     mask = critic.object_mask(image)
     source = str(getattr(mask, "source", "") or "") or None
     if source == "none" or getattr(mask, "mask", True) is None:
         reason = str(getattr(mask, "reason", "") or "no object outline found in the photo")
-        record(
-            CriticRound(
-                round=1,
-                critic=name,
-                stopped="no_mask",
-                mask_source=source,
-                note=f"cannot judge the likeness: {reason}",
-                wall_s=time.perf_counter() - start,
-            )
-        )
+        unjudged("no_mask", f"cannot judge the likeness: {reason}", source)
         return [], records
     current = attempt
     measured = critic.measure(attempt.verdict.assembly, mask)
     if measured.iou is None:
-        record(
-            CriticRound(
-                round=1,
-                critic=name,
-                stopped="no_score",
-                mask_source=source,
-                note=f"the craft's IoU could not be measured: {measured.note or 'no view fits'}",
-                wall_s=time.perf_counter() - start,
-            )
-        )
+        why = measured.note or "no view fits"
+        unjudged("no_score", f"the craft's IoU could not be measured: {why}", source)
         return [], records
     context = CriticContext(
         judge=judge, seed=seed, image=image, mask=mask, category=category, prompt=prompt,
