@@ -350,7 +350,7 @@ class Critic(Component):
         """A quick likeness of a candidate, to pass over the ones that are not better: with
         the built-in measure (``similarity`` not overridden, no ``score=``), ``fit_view``
         started from the current craft's view (``near=``: a candidate differs from it by one
-        change, so its best view is close; about ten times faster than the full search);
+        change, so its best view is close; several times faster than the full search);
         otherwise ``measure``. A candidate whose quick IoU beats the current craft's is then
         measured in full (``measure``) and judged by that, so every IoU a round records is the
         one ``image_similarity`` gives the craft."""

@@ -16,6 +16,7 @@ from prompt2craft.errors import ConfigurationError
 from prompt2craft.model.silhouette import (
     CameraView,
     Silhouettes,
+    check_distance,
     fill_holes_of,
     silhouette_mask,
     view_axes,
@@ -30,6 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ALPHA_THRESHOLD",
+    "DISTANCES",
     "ELEVATIONS_DEG",
     "MASK_SIDE_PX",
     "YAWS_DEG",
@@ -102,6 +104,23 @@ REFINE_STEPS_DEG = (7.5, 3.75)
 
 REFINE_MAX_MOVES = 6
 """The most moves of that local search at each step (it stops earlier when no move helps)."""
+
+DISTANCES: tuple[float | None, ...] = (None, 1.8, 2.5, 4.0)
+"""The camera distances tried for each refined direction (bounding radii, ``CameraView``; None:
+orthographic). The coarse grid is orthographic; the best of these then starts the local
+search, which also moves the distance."""
+
+COARSE_PINHOLE_ELEVATIONS_DEG = (15.0, 30.0, 45.0)
+"""On the default grid, the elevations whose directions are scored through the middle pinhole
+of ``DISTANCES`` too (every yaw): where most photos are taken from, and where an orthographic
+score misranks directions of a near camera most."""
+
+REFINE_STEPS_INVERSE = (0.08, 0.04)
+"""The steps of the local search in ``1 / distance`` (0: orthographic), beside those of yaw and
+elevation: perspective grows with ``1 / distance``."""
+
+MIN_DISTANCE = 1.25
+"""The nearest camera the local search moves to (bounding radii)."""
 
 VIEW_CAMERA = "fitted"
 """The camera ``render_view_png`` adds to the model it renders."""
@@ -453,14 +472,16 @@ class _Fitter:
         union = np.count_nonzero(image | self.target.mask)
         return float(np.count_nonzero(image & self.target.mask)) / union if union else 0.0
 
-    def fit(self, yaw: float, elevation: float, level: int) -> tuple[float, float, Any]:
-        """The best IoU for a direction, with its scale (px/mm) and offset (px). Level 0: the
-        silhouette's bounding box matched to the mask's (holes not filled); 1: then its area and
-        centroid, once; 2: twice, then the scale nudged by 4% either way about the mask's
-        centroid."""
+    def fit(
+        self, yaw: float, elevation: float, level: int, distance: float | None = None
+    ) -> tuple[float, float, Any]:
+        """The best IoU for a direction and camera distance (None: orthographic), with its
+        scale (px/mm) and offset (px). Level 0: the silhouette's bounding box matched to the
+        mask's (holes not filled); 1: then its area and centroid, once; 2: twice, then the scale
+        nudged by 4% either way about the mask's centroid."""
         import numpy as np
 
-        outlines = self.silhouettes.outlines(yaw, elevation)
+        outlines = self.silhouettes.outlines(yaw, elevation, distance)
         low, high = outlines.low_mm, outlines.high_mm
         extent = np.maximum(high - low, 1e-6)
         target = self.target
@@ -490,7 +511,9 @@ class _Fitter:
             best = max(best, candidate, key=lambda fit: fit[0])
         return best
 
-    def view(self, yaw: float, elevation: float, scale: float, offset: Any) -> CameraView:
+    def view(
+        self, yaw: float, elevation: float, distance: float | None, scale: float, offset: Any
+    ) -> CameraView:
         """The view in the input image's pixels."""
         target = self.target
         return CameraView(
@@ -498,6 +521,7 @@ class _Fitter:
             elevation_deg=round(elevation, 4),
             scale_px_per_mm=scale * (target.px_x + target.px_y) / 2.0,
             offset_px=(float(offset[0]) * target.px_x, float(offset[1]) * target.px_y),
+            distance=None if distance is None else round(distance, 4),
         )
 
 
@@ -522,34 +546,67 @@ def _views(views: Iterable[Sequence[float]] | None) -> list[tuple[float, float]]
     return found
 
 
+def _distances(distances: Iterable[float | None] | None) -> list[float | None]:
+    if distances is None:
+        return list(DISTANCES)
+    if isinstance(distances, str | bytes) or not isinstance(distances, Iterable):
+        raise ConfigurationError(
+            "distances is a sequence of camera distances (bounding radii above 1, or None for "
+            f"orthographic), e.g. [None, 2.5]; got {distances!r}"
+        )
+    found = list(dict.fromkeys(check_distance(distance) for distance in distances))
+    if not found:
+        raise ConfigurationError(
+            "distances is empty; give at least one camera distance (None: orthographic)"
+        )
+    return found
+
+
+_Fit = tuple[float, float, float, float, float, Any]
+"""A fit: IoU, yaw (degrees), elevation (degrees), 1 / distance (0: orthographic), scale
+(px/mm) and offset (px), at the mask's working size."""
+
+
+def _inverse(distance: float | None) -> float:
+    return 0.0 if distance is None else 1.0 / distance
+
+
 def fit_view(
     assembly: Assembly,
     mask: ObjectMask,
     *,
     views: Iterable[Sequence[float]] | None = None,
     near: CameraView | None = None,
+    distances: Iterable[float | None] | None = None,
 ) -> ImageSimilarity:
     """The view of ``assembly`` whose silhouette best matches ``mask`` (IoU), and that IoU.
 
     Every direction of the grid (``YAWS_DEG`` x ``ELEVATIONS_DEG``, or ``views``) is scored
-    with its scale and offset fitted to the mask's bounding box; the ``REFINE_CANDIDATES``
-    best are refitted by area and centroid and, on the default grid, refined by a local search
-    of yaw and elevation (``REFINE_STEPS_DEG``). Silhouettes are ``silhouette_mask``'s.
+    orthographically with its scale and offset fitted to the mask's bounding box; the
+    ``REFINE_CANDIDATES`` best are refitted by area and centroid at each camera distance of
+    ``distances`` and, from the best distance, on the default grid, refined by a local search
+    of yaw, elevation (``REFINE_STEPS_DEG``) and ``1 / distance`` (``REFINE_STEPS_INVERSE``,
+    when ``distances`` has a perspective one). Silhouettes are ``silhouette_mask``'s.
 
     Args:
         assembly: The posed craft (mm).
         mask: The object's mask (``object_mask``); without one, the result's ``iou`` is None.
         views: ``(yaw_deg, elevation_deg)`` pairs to search instead of the default grid (then
-            only scale and offset are refined).
-        near: Start from this view's direction instead of the grid (then refined by the same
-            local search of yaw and elevation): for a craft changed a little since ``near``
-            was fitted to it, as a critic's candidates are (about ten times faster than the
-            grid; a better view far from ``near`` is not looked for).
+            only the distance among ``distances``, scale and offset are refined).
+        near: Start from this view's direction and distance instead of the grid (then refined
+            by the same local search of yaw, elevation and distance): for a craft changed a
+            little since ``near`` was fitted to it, as a critic's candidates are (about six
+            times faster than the grid; a better view far from ``near`` is not looked for).
+        distances: The camera distances tried (bounding radii above 1, None: orthographic;
+            default ``DISTANCES``); ``[None]`` searches orthographic views only.
 
     Raises:
-        ConfigurationError: the assembly has no parts, or ``views`` is malformed.
+        ConfigurationError: the assembly has no parts, or ``views`` or ``distances`` is
+            malformed.
     """
     directions = _views(views)
+    cameras = _distances(distances)
+    perspective = any(distance is not None for distance in cameras)
     if mask.mask is None:
         return ImageSimilarity(
             iou=None,
@@ -559,37 +616,75 @@ def fit_view(
             note=mask.reason,
         )
     fitter = _Fitter(assembly, _target(mask))
+
+    def fitted(yaw: float, elevation: float, inverse: float, level: int) -> _Fit:
+        distance = None if inverse <= 0.0 else 1.0 / inverse
+        iou, scale, offset = fitter.fit(yaw, elevation, level, distance)
+        return (iou, yaw, elevation, inverse, scale, offset)
+
+    starts: list[_Fit]
     if near is not None:
-        starts = [(near.yaw_deg, near.elevation_deg)]
+        starts = [fitted(near.yaw_deg, near.elevation_deg, _inverse(near.distance), 1)]
+        perspective = perspective or near.distance is not None
     else:
+        finite = sorted(distance for distance in cameras if distance is not None)
+        middle = finite[len(finite) // 2] if finite else None
+
+        def scored(yaw: float, elevation: float) -> float:
+            grid: list[float | None] = [None] if None in cameras else []
+            if middle is not None and (
+                views is not None or elevation in COARSE_PINHOLE_ELEVATIONS_DEG
+            ):
+                grid.append(middle)
+            return max(fitter.fit(yaw, elevation, 0, distance)[0] for distance in grid)
+
         coarse = sorted(
-            ((fitter.fit(yaw, elevation, 0)[0], yaw, elevation) for yaw, elevation in directions),
+            ((scored(yaw, elevation), yaw, elevation) for yaw, elevation in directions),
             key=lambda found: -found[0],
         )
-        starts = [(yaw, elevation) for _, yaw, elevation in coarse[:REFINE_CANDIDATES]]
-    best: tuple[float, float, float, float, Any] | None = None
-    for yaw, elevation in starts:
-        iou, scale, offset = fitter.fit(yaw, elevation, 1)
-        here = (iou, yaw, elevation, scale, offset)
+        starts = [
+            max(
+                (fitted(yaw, elevation, _inverse(distance), 1) for distance in cameras),
+                key=lambda fit: fit[0],
+            )
+            for _, yaw, elevation in coarse[:REFINE_CANDIDATES]
+        ]
+    best: _Fit | None = None
+    for here in starts:
         if views is None or near is not None:
-            for step in REFINE_STEPS_DEG:
+            steps = zip(
+                REFINE_STEPS_DEG, REFINE_STEPS_INVERSE if perspective else (0.0, 0.0), strict=True
+            )
+            for step, step_inverse in steps:
                 moved, moves = True, 0
                 while moved and moves < REFINE_MAX_MOVES:
                     moved, moves = False, moves + 1
-                    for d_yaw, d_elevation in ((step, 0), (-step, 0), (0, step), (0, -step)):
-                        yaw2, elevation2 = here[1] + d_yaw, here[2] + d_elevation
-                        if not -90.0 <= elevation2 <= 90.0:
+                    for d_yaw, d_elevation, d_inverse in (
+                        (step, 0.0, 0.0),
+                        (-step, 0.0, 0.0),
+                        (0.0, step, 0.0),
+                        (0.0, -step, 0.0),
+                        (0.0, 0.0, step_inverse),
+                        (0.0, 0.0, -step_inverse),
+                    ):
+                        if d_yaw == d_elevation == d_inverse == 0.0:
                             continue
-                        fitted = fitter.fit(yaw2, elevation2, 1)
-                        if fitted[0] > here[0] + 1e-9:
-                            here = (fitted[0], yaw2, elevation2, fitted[1], fitted[2])
-                            moved = True
+                        yaw2, elevation2 = here[1] + d_yaw, here[2] + d_elevation
+                        inverse2 = here[3] + d_inverse
+                        if inverse2 < 1e-9:
+                            inverse2 = 0.0  # orthographic: the far end
+                        if inverse2 == here[3] and d_inverse:
+                            continue
+                        if not -90.0 <= elevation2 <= 90.0 or inverse2 > 1.0 / MIN_DISTANCE:
+                            continue
+                        candidate = fitted(yaw2, elevation2, inverse2, 1)
+                        if candidate[0] > here[0] + 1e-9:
+                            here, moved = candidate, True
         if best is None or here[0] > best[0]:
             best = here
     assert best is not None
-    iou, yaw, elevation, scale, offset = best
-    iou, scale, offset = max(
-        (iou, scale, offset), fitter.fit(yaw, elevation, 2), key=lambda fit: fit[0]
+    iou, yaw, elevation, inverse, scale, offset = max(
+        best, fitted(best[1], best[2], best[3], 2), key=lambda fit: fit[0]
     )
     note = (
         ""
@@ -598,7 +693,7 @@ def fit_view(
     )
     return ImageSimilarity(
         iou=round(iou, 4),
-        view=fitter.view(yaw, elevation, scale, offset),
+        view=fitter.view(yaw, elevation, None if inverse <= 0.0 else 1.0 / inverse, scale, offset),
         mask_source=mask.source,
         mask_confidence=mask.confidence,
         note=note,
@@ -688,6 +783,7 @@ def image_similarity(
     mask: ObjectMask | None = None,
     views: Iterable[Sequence[float]] | None = None,
     scene: Scene | str | os.PathLike[str] | None = None,
+    distances: Iterable[float | None] | None = None,
 ) -> ImageSimilarity:
     """How well a craft's silhouette matches the object in a photo: the best IoU over views.
 
@@ -698,6 +794,8 @@ def image_similarity(
         image: The photo (path, bytes, PIL image or numpy array); or give ``mask``.
         mask: The photo's ``object_mask``, computed once to compare many crafts with one photo.
         views: ``(yaw_deg, elevation_deg)`` pairs to search instead of the default grid.
+        distances: Camera distances to search (``fit_view``; default ``DISTANCES``, ``[None]``:
+            orthographic views only).
         scene: The scene a plan file is judged against (default scene if None).
 
     Returns:
@@ -705,7 +803,7 @@ def image_similarity(
 
     Raises:
         ConfigurationError: neither or both of ``image`` and ``mask``, a craft with no placed
-            assembly, or malformed ``views``.
+            assembly, or malformed ``views`` or ``distances``.
         ImageError: the image cannot be read (``object_mask``).
     """
     if (image is None) == (mask is None):
@@ -717,7 +815,7 @@ def image_similarity(
     if mask is None:
         assert image is not None
         mask = object_mask(image)
-    return fit_view(assembly, mask, views=views)
+    return fit_view(assembly, mask, views=views, distances=distances)
 
 
 def render_view_png(
@@ -725,9 +823,14 @@ def render_view_png(
 ) -> bytes:
     """The craft drawn offscreen by MuJoCo (``render_png``) from ``view``'s direction.
 
-    An orthographic camera named ``VIEW_CAMERA`` is added to the model built for the render,
-    looking along the view's direction with world Z up in the image, framing the whole craft
-    (the view's scale and offset, which belong to the photo, are not used).
+    A camera named ``VIEW_CAMERA`` is added to the model built for the render, looking along the
+    view's direction at the centre of the craft's bounding box with world Z up in the image,
+    framing the whole craft: orthographic for an orthographic view; for a pinhole view
+    (``view.distance``) a perspective camera at that distance (``distance`` x the craft's
+    bounding radius from the centre), so the render shows the fitted view's foreshortening, with
+    the vertical field of view that frames the craft at the centre's depth. The view's scale and
+    offset, which belong to the photo, are not used: the render has its own size and frames
+    the craft.
 
     Raises:
         ConfigurationError: a bad size (see ``render_png``).
@@ -742,7 +845,8 @@ def render_view_png(
     axes = view_axes(view.yaw_deg, view.elevation_deg)
     right, up, toward = axes[0], -axes[1], axes[2]
     low, high = np.asarray(assembly.min_mm), np.asarray(assembly.max_mm)
-    outlines = Silhouettes(assembly).outlines(view.yaw_deg, view.elevation_deg)
+    silhouettes = Silhouettes(assembly)
+    outlines = silhouettes.outlines(view.yaw_deg, view.elevation_deg, view.distance)
     # about the craft's centre, so that it stays in the middle of the picture
     extent = 2.0 * np.maximum(np.abs(outlines.low_mm), np.abs(outlines.high_mm))
 
@@ -753,14 +857,20 @@ def render_view_png(
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, np.column_stack([right, up, toward]).ravel())
         center = np.asarray(parts.to_m_point((low + high) / 2.0))
-        distance = parts.to_m(float(np.linalg.norm(high - low))) * 2.0 + 0.1
         visible = parts.to_m(1.15 * max(float(extent[1]), float(extent[0]) * height / width))
+        if view.distance is None:
+            distance = parts.to_m(float(np.linalg.norm(high - low))) * 2.0 + 0.1
+            fovy, projection = max(visible, 1e-3), mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC
+        else:  # the visible height at the centre's depth: 2 distance tan(fovy / 2)
+            distance = parts.to_m(view.distance * silhouettes.radius_mm)
+            fovy = math.degrees(2.0 * math.atan(max(visible, 1e-6) / (2.0 * distance)))
+            projection = mujoco.mjtProjection.mjPROJ_PERSPECTIVE
         spec.worldbody.add_camera(
             name=VIEW_CAMERA,
             pos=(center + distance * toward).tolist(),
             quat=quat.tolist(),
-            fovy=max(visible, 1e-3),
-            proj=mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC,
+            fovy=fovy,
+            proj=projection,
         )
 
     model = build_model(assembly, customize=add_camera)

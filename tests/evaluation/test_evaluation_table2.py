@@ -83,7 +83,7 @@ def test_table2_against_the_templates_own_exteriors_is_near_perfect(tmp_path: Pa
         assert row["hausdorff"] < 0.1, row
         assert row["fscore"] == 1.0, row
         # the template against the row's example photo, a perspective render of it
-        assert 0.6 < row["iou"] < 0.98, row
+        assert 0.6 < row["iou"] < 0.995, row
     first = written(run, tmp_path / "a")
     again = written(run, tmp_path / "b")
     assert "table2.csv" in first and first == again  # rerunning the report: byte-identical

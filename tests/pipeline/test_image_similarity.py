@@ -22,6 +22,7 @@ from prompt2craft.errors import ConfigurationError, ImageError, RenderError
 from prompt2craft.model.assembly import Assembly
 from prompt2craft.model.silhouette import CameraView, Silhouettes, silhouette_mask
 from prompt2craft.pipeline.image_similarity import (
+    DISTANCES,
     ELEVATIONS_DEG,
     YAWS_DEG,
     ImageSimilarity,
@@ -51,6 +52,17 @@ def craft(category: str) -> Assembly:
 def view(yaw: float, elevation: float, scale: float = 0.8) -> CameraView:
     return CameraView(
         yaw_deg=yaw, elevation_deg=elevation, scale_px_per_mm=scale, offset_px=(160.0, 125.0)
+    )
+
+
+def pinhole(yaw: float, elevation: float, distance: float, scale: float = 0.7) -> CameraView:
+    """A pinhole view ``distance`` bounding radii from the craft's centre."""
+    return CameraView(
+        yaw_deg=yaw,
+        elevation_deg=elevation,
+        scale_px_per_mm=scale,
+        offset_px=(160.0, 125.0),
+        distance=distance,
     )
 
 
@@ -320,6 +332,149 @@ def test_views_restrict_the_search() -> None:
             fit_view(craft("chair"), mask, views=bad)
 
 
+# ---------------------------------------------------------------------------- perspective
+
+
+def surface_points(shape: str) -> tuple[Assembly, np.ndarray]:
+    """One part and points densely covering its surface's outline (mm, world frame)."""
+    if shape == "cuboid":
+        part = box("Part", (10, -5, 30), (70, 30, 45))
+        angles = np.linspace(0, 1, 9)
+        grid = np.array([(a, b, c) for a in angles for b in angles for c in angles]) - 0.5
+        return Assembly(parts=(part,)), np.asarray(part.center_mm) + grid * np.asarray(
+            part.extents_mm
+        )
+    axis = "xyz".index(shape[-1])
+    part = rod("Part", (10, -5, 30), 50, 90, axis=axis)
+    t = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    across = [a for a in range(3) if a != axis]
+    points = np.zeros((1440, 3))
+    points[:, across[0]] = 25 * np.tile(np.cos(t), 2)
+    points[:, across[1]] = 25 * np.tile(np.sin(t), 2)
+    points[:, axis] = np.repeat([-45.0, 45.0], 720)
+    return Assembly(parts=(part,)), points + np.asarray(part.center_mm)
+
+
+@pytest.mark.parametrize(
+    ("yaw", "elevation", "distance"), [(30.0, 20.0, 1.5), (200.0, 55.0, 2.0), (300.0, 5.0, 1.2)]
+)
+@pytest.mark.parametrize("shape", ["cuboid", "cylinder x", "cylinder y", "cylinder z"])
+def test_a_pinhole_draws_each_part_as_the_hull_of_its_projected_surface(
+    shape: str, yaw: float, elevation: float, distance: float
+) -> None:
+    from scipy.spatial import ConvexHull
+
+    from prompt2craft.model.silhouette import view_axes
+
+    assembly, points = surface_points(shape)
+    low, high = np.asarray(assembly.min_mm), np.asarray(assembly.max_mm)
+    center, radius = (low + high) / 2, np.linalg.norm(high - low) / 2
+    at = CameraView(
+        yaw_deg=yaw,
+        elevation_deg=elevation,
+        scale_px_per_mm=1.5,
+        offset_px=(200, 200),
+        distance=distance,
+    )
+    image = silhouette_mask(assembly, at, width=400, height=400)
+    # the documented camera: at centre + D t, D = distance x radius; mm at the centre's depth
+    local = (points - center) @ view_axes(yaw, elevation).T
+    depth = distance * radius
+    flat = local[:, :2] * (depth / (depth - local[:, 2:]))
+    pixels = flat * 1.5 + 200
+    hull = ConvexHull(pixels)
+    assert image.sum() == pytest.approx(hull.volume, rel=0.02)
+    inner = (pixels - pixels.mean(axis=0)) * 0.97 + pixels.mean(axis=0)
+    cols, rows = np.floor(inner).astype(int).T
+    assert image[rows, cols].all()
+    outlines = Silhouettes(assembly).outlines(yaw, elevation, distance)
+    assert outlines.low_mm == pytest.approx(flat.min(axis=0), abs=0.5)
+    assert outlines.high_mm == pytest.approx(flat.max(axis=0), abs=0.5)
+    # the near side looks bigger: the same part through an orthographic camera is smaller
+    assert (
+        image.sum()
+        > silhouette_mask(
+            assembly, at.model_copy(update={"distance": None}), width=400, height=400
+        ).sum()
+    )
+
+
+@pytest.mark.parametrize(("category", "most"), [("chair", 2), ("truck", 12), ("scooter", 25)])
+def test_a_far_pinhole_draws_the_orthographic_view(category: str, most: int) -> None:
+    for yaw, elevation in ((300.0, 30.0), (45.0, 15.0), (120.0, 60.0)):
+        orthographic = view(yaw, elevation)
+        far = pinhole(yaw, elevation, 1e4, scale=orthographic.scale_px_per_mm)
+        differ = drawn(category, orthographic) ^ drawn(category, far)
+        assert differ.sum() <= most, (yaw, elevation, differ.sum())
+        near = pinhole(yaw, elevation, 2.0, scale=orthographic.scale_px_per_mm)
+        assert (drawn(category, orthographic) ^ drawn(category, near)).sum() > 20 * most + 100
+
+
+@pytest.mark.parametrize(
+    ("category", "yaw", "elevation", "distance"),
+    [("chair", 300.0, 30.0, 2.2), ("truck", 45.0, 20.0, 2.0)],
+)
+def test_the_fit_finds_a_known_perspective_view_and_its_distance(
+    category: str, yaw: float, elevation: float, distance: float
+) -> None:
+    truth = pinhole(yaw, elevation, distance)
+    mask = object_mask(rgba_photo(drawn(category, truth)))
+    found = fit_view(craft(category), mask)
+    assert found.iou is not None and found.iou >= 0.95
+    assert found.view is not None and same_view(found.view, yaw, elevation), found.view
+    assert found.view.distance == pytest.approx(distance, rel=0.15), found.view
+    assert found.view.scale_px_per_mm == pytest.approx(truth.scale_px_per_mm, rel=0.05)
+    assert "radii" in str(found.view)
+    # the search restricted to orthographic views (the fit before pinholes) misses it clearly
+    flat = fit_view(craft(category), mask, distances=[None])
+    assert flat.view is not None and flat.view.distance is None
+    assert flat.iou is not None and flat.iou < found.iou - 0.08
+    assert image_similarity(craft(category), mask=mask, distances=[None]) == flat
+    # the reported view gives the reported IoU, its distance included
+    assert silhouette_iou(craft(category), mask, found.view) == pytest.approx(found.iou, abs=2e-3)
+    orthographic = found.view.model_copy(update={"distance": None})
+    assert silhouette_iou(craft(category), mask, orthographic) < found.iou - 0.05
+    # given the direction, only the distance among those given, scale and offset are fitted
+    given = fit_view(craft(category), mask, views=[(yaw, elevation)], distances=[None, distance])
+    assert given.view is not None and given.view.distance == pytest.approx(distance)
+    assert given.iou is not None and given.iou >= 0.95
+
+
+def test_a_fit_near_a_pinhole_view_refines_its_distance() -> None:
+    yaw, elevation, distance = 322.0, 37.0, 2.0
+    mask = object_mask(rgba_photo(drawn("chair", pinhole(yaw, elevation, distance))))
+    start = pinhole(yaw + 6.0, elevation - 4.0, distance * 1.4, scale=0.5)
+    found = fit_view(craft("chair"), mask, near=start)
+    assert found.iou is not None and found.iou >= 0.93
+    assert found.view is not None and same_view(found.view, yaw, elevation, 4.0), found.view
+    assert found.view.distance == pytest.approx(distance, rel=0.15), found.view
+    # an orthographic start moves to a pinhole when the photo has perspective
+    flat = fit_view(craft("chair"), mask, near=start.model_copy(update={"distance": None}))
+    assert flat.view is not None and flat.view.distance is not None
+    assert flat.view.distance < 4.0
+
+
+def test_camera_views_keep_their_distance_in_json() -> None:
+    for at in (view(300.0, 30.0), pinhole(300.0, 30.0, 2.5)):
+        data = json.loads(at.model_dump_json())
+        assert data["distance"] == at.distance
+        assert CameraView.model_validate(data) == at
+        assert CameraView.model_validate_json(at.model_dump_json()) == at
+    old = {"yaw_deg": 10, "elevation_deg": 20, "scale_px_per_mm": 1.0, "offset_px": [5, 6]}
+    assert CameraView.model_validate(old).distance is None  # views saved before pinholes
+    assert CameraView(**old, distance=math.inf).distance is None  # infinitely far: orthographic
+    for bad in (1.0, 0.5, -3.0, math.nan):
+        with pytest.raises(ValueError, match="distance"):
+            CameraView(**old, distance=bad)
+    assert None in DISTANCES and all(d is None or d > 1 for d in DISTANCES)
+    mask = object_mask(rgba_photo(drawn("chair", view(300.0, 30.0))))
+    for bad_distances in ([0.5], [], "far", [True]):
+        with pytest.raises(ConfigurationError, match="distance"):
+            fit_view(craft("chair"), mask, distances=bad_distances)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="above 1"):
+        Silhouettes(craft("chair")).outlines(0.0, 0.0, 0.9)
+
+
 # ---------------------------------------------------------------------------- masks and errors
 
 
@@ -421,6 +576,20 @@ def test_render_view_png_draws_the_fitted_view() -> None:
     assert result.view is not None and same_view(result.view, 300.0, 30.0, 8.0), result.view
     with pytest.raises(ConfigurationError, match="render width"):
         render_view_png(craft("chair"), truth, width=0)
+    # the fit now searches pinholes: an orthographic render is fitted orthographic (or far)
+    assert result.view.distance is None or result.view.distance > 5.0, result.view
+
+
+def test_render_view_png_draws_a_pinhole_view_with_its_perspective() -> None:
+    problem = _render_problem()
+    if problem is not None:
+        pytest.skip(f"no OpenGL backend in this process: {problem}")
+    truth = pinhole(300.0, 30.0, 2.2)
+    png = render_view_png(craft("chair"), truth, width=320, height=240)
+    result = image_similarity(craft("chair"), png)
+    assert result.iou is not None and result.iou >= 0.9
+    assert result.view is not None and same_view(result.view, 300.0, 30.0, 8.0), result.view
+    assert result.view.distance == pytest.approx(2.2, rel=0.2), result.view
 
 
 # ---------------------------------------------------------------------------- the command line
