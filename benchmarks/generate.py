@@ -22,8 +22,10 @@ ones. Target: later ones <= 0.1 s.
 Part 2, best-of-N against a loopback OpenAI-compatible server (real HTTP through litellm) that
 adds a fixed latency to every answer: ``samples`` chains, ``resample`` with answers that parse,
 are placed and simulated and always fail the hit test (3 requests per chain, each judged by
-every stage), ``concurrency`` requests in flight. The ideal wall time is
-latency x requests / concurrency; target: wall <= 1.2 x ideal.
+every stage), ``concurrency`` requests in flight. The ideal wall time is the largest of the
+answers' wait (latency x requests / concurrency), the judging (the attempts' stage times over
+min(concurrency, CPUs)) and one chain in sequence (its requests' latency and judging); target:
+wall <= 1.2 x ideal.
 
 Run: python benchmarks/generate.py [--repeat N] [--latency S] [--categories C ...]
 """
@@ -45,6 +47,8 @@ from timing import run_recorded
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))  # the loopback server of the test suite
+
+CPUS = os.cpu_count() or 1
 
 CLI_TARGET_S = 1.0
 """Most wall time of the main job, per category (s)."""
@@ -185,6 +189,15 @@ def _fails_physics() -> str:
     return answer
 
 
+def _timed_judge(answer: str) -> float:
+    """Wall time of judging ``answer`` as a hammer alone, in this process (s)."""
+    import prompt2craft as p2c
+
+    start = time.perf_counter()
+    p2c.judge(answer, category="hammer")
+    return time.perf_counter() - start
+
+
 def best_of_n(latency_s: float) -> None:
     import os
 
@@ -196,13 +209,15 @@ def best_of_n(latency_s: float) -> None:
     server = LoopbackLLM().start()
     try:
         answer = _fails_physics()
+        judge_s = statistics.median(_timed_judge(answer) for _ in range(3))
         server.default = Reply(text=answer, delay_s=latency_s)
         backend = {"type": "litellm", "model": "openai/bench", "api_base": server.url,
                    "api_key": "sk-bench"}  # fmt: skip
         p2c.Pipeline(backend, strategy="none").run("hammer")  # import litellm, warm the client
         print(f"\nbest-of-N over loopback HTTP, {latency_s:.2f} s per answer, resample (3 each)")
         print(
-            f"{'samples':>7} {'conc':>5} {'requests':>8} {'ideal s':>8} {'wall s':>7} {'ratio':>6}"
+            f"{'samples':>7} {'conc':>5} {'requests':>8} {'wait s':>7} {'judge s':>8} "
+            f"{'ideal s':>8} {'wall s':>7} {'ratio':>6}"
         )
         for samples, concurrency in ((1, 1), (4, 4), (8, 4), (8, 8), (16, 8)):
             server.reset()
@@ -213,12 +228,20 @@ def best_of_n(latency_s: float) -> None:
             start = time.perf_counter()
             result = pipe.run("hammer")
             wall = time.perf_counter() - start
-            ideal = latency_s * result.requests / concurrency
+            wait = latency_s * result.requests / concurrency
+            judged = judge_s * result.requests  # each answer judged alone, in sequence
+            per_chain = result.requests // samples
+            chain = per_chain * (latency_s + judge_s)
+            ideal = max(wait, judged / min(concurrency, CPUS), chain)
             print(
-                f"{samples:>7} {concurrency:>5} {result.requests:>8} {ideal:>8.2f} {wall:>7.2f} "
-                f"{wall / ideal:>6.2f}"
+                f"{samples:>7} {concurrency:>5} {result.requests:>8} {wait:>7.2f} {judged:>8.2f} "
+                f"{ideal:>8.2f} {wall:>7.2f} {wall / ideal:>6.2f}"
             )
-        print("target: ratio <= 1.2")
+        print(
+            f"wait: latency x requests / concurrency; judge: requests x {judge_s:.3f} s (one "
+            f"answer judged alone); ideal: the largest of wait, judge over min(concurrency, "
+            f"{CPUS} CPUs) and one chain's requests and judging in sequence; target: ratio <= 1.2"
+        )
     finally:
         server.stop()
 
