@@ -465,7 +465,8 @@ def estimate_evaluate(
     **pipeline_options: Any,
 ) -> SweepEstimate:
     """``estimate_sweep`` of the pipelines that ``evaluate`` would run with the same arguments
-    (``config``, the backend options, ``strategies``, ``prompts``, ``samples``:
+    (``config``, the backend options, ``strategies``, ``prompts``, ``critics``,
+    ``critic_rounds``, ``samples``:
     ``sweep.evaluation_pipelines``): ``prompt2craft evaluate MANIFEST --dry-run``. No request
     is made and nothing is written (no run folder, lock or log)."""
     from prompt2craft.evaluation.sweep import evaluation_pipelines

@@ -794,7 +794,8 @@ def _table2(
             **reference_options(next(s for s in samples if s["id"] == row.sample)),
         )
         found = {m: getattr(result, m) for m in metrics[:3]}
-        ours.append({"category": row.category, **found, "iou": _photo_iou(verdict, images, row)})
+        iou = _iou_of(verdict.assembly, images.get(row.sample))
+        ours.append({"category": row.category, **found, "iou": iou})
     table = _mean_by_category(ours, metrics)
     table.insert(1, "pipeline", best)
     with_parts = [s for s in samples if s.get("reference") and s.get("parts")]
@@ -828,10 +829,6 @@ def _table2(
     table = _with_average(table.reset_index(drop=True), best)
     table["normalization"] = "longest_side_2"
     return table.reset_index(drop=True)
-
-
-def _photo_iou(verdict: Any, images: dict[str, Any], row: Any) -> float:
-    return _iou_of(verdict.assembly, images.get(row.sample))
 
 
 def _iou_of(assembly: Any, image: Any) -> float:

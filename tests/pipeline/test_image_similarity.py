@@ -148,22 +148,7 @@ def test_each_part_is_drawn_as_the_hull_of_its_projected_surface(
 
     from prompt2craft.model.silhouette import view_axes
 
-    if shape == "cuboid":
-        part = box("Part", (10, -5, 30), (70, 30, 45))
-        angles = np.linspace(0, 1, 9)
-        grid = np.array([(a, b, c) for a in angles for b in angles for c in angles]) - 0.5
-        points = np.asarray(part.center_mm) + grid * np.asarray(part.extents_mm)
-    else:
-        axis = "xyz".index(shape[-1])
-        part = rod("Part", (10, -5, 30), 50, 90, axis=axis)
-        t = np.linspace(0, 2 * np.pi, 360, endpoint=False)
-        across = [a for a in range(3) if a != axis]
-        points = np.zeros((720, 3))
-        points[:, across[0]] = 25 * np.tile(np.cos(t), 2)
-        points[:, across[1]] = 25 * np.tile(np.sin(t), 2)
-        points[:, axis] = np.repeat([-45.0, 45.0], 360)
-        points += np.asarray(part.center_mm)
-    assembly = Assembly(parts=(part,))
+    assembly, points = surface_points(shape)  # defined with the perspective tests below
     at = CameraView(yaw_deg=yaw, elevation_deg=elevation, scale_px_per_mm=1.5, offset_px=(150, 150))
     image = silhouette_mask(assembly, at, width=300, height=300)
     center = (np.asarray(assembly.min_mm) + np.asarray(assembly.max_mm)) / 2
